@@ -1,0 +1,184 @@
+"""Base class of the batched grid simulators and the numpy helpers they share.
+
+A :class:`BatchedGame` holds the state of ``n_envs`` independent games of one kind in numpy arrays and
+advances all of them with one call; no Python loop runs over games or agents.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from abc import ABC, abstractmethod
+from functools import cache
+from typing import Any, ClassVar
+
+import numpy as np
+
+# Moves shared by the grid games, as (d_row, d_col): UP, RIGHT, DOWN, LEFT, STAY.
+MOVES = np.array([[-1, 0], [0, 1], [1, 0], [0, -1], [0, 0]], dtype=np.int64)
+
+
+def choice_error(kind: str, value: Any, choices: Any) -> ValueError:
+    """A ``ValueError`` naming the bad value and the valid choices."""
+    return ValueError(f"Unknown {kind} {value!r}; valid choices: {', '.join(map(str, sorted(choices)))}")
+
+
+def build_config(config_cls: type, defaults: dict[str, Any], overrides: dict[str, Any]) -> Any:
+    """Make a config dataclass from defaults and user overrides, rejecting unknown keys."""
+    valid = {f.name for f in dataclasses.fields(config_cls)}
+    for key in overrides:
+        if key not in valid:
+            raise choice_error(f"override for {config_cls.__name__}:", key, valid)
+    return config_cls(**{**defaults, **overrides})
+
+
+def check_choice(kind: str, value: Any, choices: tuple[Any, ...]) -> None:
+    if value not in choices:
+        raise choice_error(kind, value, choices)
+
+
+def gather_windows(padded: np.ndarray, rows: np.ndarray, cols: np.ndarray, vision: int) -> np.ndarray:
+    """Cut the ``(2v+1)^2`` window around every agent out of per-game padded grids.
+
+    :param padded: ``(B, D + 2v, D + 2v, C)`` grids, padded by ``vision`` on each side
+    :param rows: ``(B, N)`` agent rows in unpadded coordinates (same for ``cols``)
+    :return: ``(B, N, (2v+1)^2, C)``, window cells in row-major order
+    """
+    n_games, side, _, channels = padded.shape
+    size = 2 * vision + 1
+    offsets = (np.arange(size)[:, None] * side + np.arange(size)[None, :]).ravel()
+    # top-left corner of the window in padded coordinates is (row, col); np.take on flat cells is ~6x faster
+    corner = (np.arange(n_games)[:, None] * side + rows) * side + cols
+    return np.take(padded.reshape(-1, channels), corner[..., None] + offsets, axis=0)
+
+
+@cache
+def _pool_matrix(size: int, out_size: int) -> np.ndarray:
+    k = size - out_size + 1
+    matrix = np.zeros((out_size, size), dtype=np.float32)
+    for i in range(out_size):
+        matrix[i, i : i + k] = 1.0 / k
+    return matrix
+
+
+def mean_pool(maps: np.ndarray, out_size: int, out: np.ndarray | None = None) -> np.ndarray:
+    """Average-pool the last two axes (``D x D``) with stride 1 down to ``out_size x out_size``.
+
+    The kernel is ``D - out_size + 1`` (3x3 for a 12x12 grid pooled to 10x10). The box filter is separable,
+    so it is two products with a banded ``(out_size, D)`` matrix: one large GEMM over the columns, then
+    a batched product over the rows (about twice as fast as shifted slices, ten times a cumulative sum).
+    """
+    size = maps.shape[-1]
+    if size - out_size + 1 < 1:
+        raise ValueError(f"Cannot pool a {size}x{size} grid to {out_size}x{out_size}: belief_grid_size must be <= {size}")
+    matrix = _pool_matrix(size, out_size)
+    cols = (maps.astype(np.float32, copy=False).reshape(-1, size) @ matrix.T).reshape(*maps.shape[:-1], out_size)
+    return np.matmul(matrix, cols, out=out)
+
+
+def random_argmax(rng: np.random.Generator, allowed: np.ndarray) -> np.ndarray:
+    """Index of a uniformly random ``True`` entry along the last axis (per leading index)."""
+    keys = rng.random(allowed.shape)
+    keys[~allowed] = -1.0
+    return keys.argmax(-1)
+
+
+class BatchedGame(ABC):
+    """State and rules of ``n_envs`` games of one kind, stepped together.
+
+    Subclasses keep every per-game quantity in arrays with a leading ``n_envs`` axis. Time limits,
+    episode returns and auto-resets are the job of :class:`bepal_envs.vec_env.TeamVecEnv`.
+
+    :param config: the game's config dataclass
+    :param n_envs: number of games ``B``
+    :param seed: seed of the single random generator shared by all games
+    """
+
+    #: prefix of the PettingZoo agent names
+    agent_name: ClassVar[str] = "agent"
+    #: action a dead agent (or one without an action) takes
+    noop_action: ClassVar[int] = 0
+    #: names of the per-episode metrics reported in ``info["episode"]``
+    metric_names: ClassVar[tuple[str, ...]] = ()
+
+    n_agents: int
+    n_actions: int
+    obs_dim: int
+    max_steps: int
+
+    def __init__(self, config: Any, n_envs: int, seed: int | None = None) -> None:
+        if n_envs < 1:
+            raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+        self.config = config
+        self.n_envs = n_envs
+        self.rng = np.random.default_rng(seed)
+        self.t = np.zeros(n_envs, dtype=np.int64)
+
+    def seed(self, seed: int | None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Start new episodes in the games where ``mask`` is true (all games when ``mask`` is None)."""
+        mask = np.ones(self.n_envs, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if mask.any():
+            self.t[mask] = 0
+            self._reset_games(np.flatnonzero(mask))
+
+    @abstractmethod
+    def _reset_games(self, idx: np.ndarray) -> None:
+        """Draw fresh episodes for the games ``idx``."""
+
+    @abstractmethod
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Advance every game by one step.
+
+        :param actions: ``(B, N)`` integer actions
+        :return: rewards ``(B, N)`` float32 and terminated ``(B,)`` bool
+        """
+
+    @abstractmethod
+    def observe(self) -> np.ndarray:
+        """``(B, N, obs_dim)`` float32 local observations of the current state."""
+
+    @abstractmethod
+    def alive(self) -> np.ndarray:
+        """``(B, N)`` bool: agents in play."""
+
+    @abstractmethod
+    def extras(self) -> dict[str, np.ndarray]:
+        """Training-only arrays describing the current state (belief targets)."""
+
+    @abstractmethod
+    def episode_metrics(self) -> dict[str, np.ndarray]:
+        """``(B,)`` arrays of the metrics of the episodes in progress, named by :attr:`metric_names`."""
+
+    @abstractmethod
+    def render_ansi(self, index: int) -> str:
+        """Text picture of game ``index``."""
+
+    @abstractmethod
+    def render_rgb(self, index: int) -> np.ndarray:
+        """``(H, W, 3)`` uint8 picture of game ``index``."""
+
+    def check_actions(self, actions: np.ndarray) -> np.ndarray:
+        actions = np.asarray(actions)
+        if actions.shape != (self.n_envs, self.n_agents):
+            raise ValueError(f"actions must have shape {(self.n_envs, self.n_agents)}, got {actions.shape}")
+        if actions.size and (actions.min() < 0 or actions.max() >= self.n_actions):
+            raise ValueError(f"actions must lie in [0, {self.n_actions}), got values in [{actions.min()}, {actions.max()}]")
+        return actions.astype(np.int64, copy=False)
+
+
+def paint_cells(colors: np.ndarray, cell_px: int = 12) -> np.ndarray:
+    """Scale a ``(H, W, 3)`` grid of cell colours to an image with a 1-pixel grid line between cells."""
+    image = np.repeat(np.repeat(colors, cell_px, axis=0), cell_px, axis=1)
+    image[::cell_px, :, :] = 200
+    image[:, ::cell_px, :] = 200
+    return image.astype(np.uint8)
+
+
+def paint_marks(image: np.ndarray, cells: np.ndarray, color: tuple[int, int, int], cell_px: int = 12) -> None:
+    """Draw a filled square inside each ``(row, col)`` of ``cells`` (in place)."""
+    inset = cell_px // 4
+    for row, col in np.asarray(cells).reshape(-1, 2):
+        r0, c0 = row * cell_px + inset, col * cell_px + inset
+        image[r0 : r0 + cell_px - 2 * inset, c0 : c0 + cell_px - 2 * inset] = color

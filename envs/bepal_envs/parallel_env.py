@@ -1,0 +1,107 @@
+"""PettingZoo ``ParallelEnv`` face of one game of a batched simulator.
+
+Every agent stays in ``agents`` until the episode ends, including Traffic Junction cars outside the
+system: they observe zeros, their actions are ignored, and ``infos[agent]["alive"]`` tells whether they
+are in play. At the end of an episode each agent's info carries the episode metrics under ``"episode"``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from bepal_envs.core import BatchedGame, choice_error
+
+
+class TeamParallelEnv(ParallelEnv):
+    """One game of ``game`` (which must hold a single game) as a PettingZoo parallel environment.
+
+    :param game: a batched simulator with ``n_envs == 1``
+    :param env_id: registry id, used as the environment's name
+    :param render_mode: ``"human"`` (print text), ``"ansi"``, ``"rgb_array"`` or None
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["human", "ansi", "rgb_array"],
+        "name": "bepal_env",
+        "is_parallelizable": True,
+    }
+
+    def __init__(self, game: BatchedGame, env_id: str = "", render_mode: str | None = None) -> None:
+        if game.n_envs != 1:
+            raise ValueError(f"TeamParallelEnv needs a game with n_envs=1, got {game.n_envs}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise choice_error("render_mode", render_mode, self.metadata["render_modes"])
+        self.game = game
+        self.render_mode = render_mode
+        self.metadata = {**TeamParallelEnv.metadata, "name": env_id or type(game).__name__}  # type: ignore[misc]
+        self.possible_agents = [f"{game.agent_name}_{i}" for i in range(game.n_agents)]
+        self.agents: list[str] = []
+        self._observation_spaces = {a: spaces.Box(-np.inf, np.inf, (game.obs_dim,), np.float32) for a in self.possible_agents}
+        self._action_spaces = {a: spaces.Discrete(game.n_actions) for a in self.possible_agents}
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self._action_spaces[agent]
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        obs = self.game.observe()[0]
+        return {agent: obs[i] for i, agent in enumerate(self.possible_agents)}
+
+    def _infos(self) -> dict[str, dict[str, Any]]:
+        alive = self.game.alive()[0]
+        return {agent: {"alive": bool(alive[i])} for i, agent in enumerate(self.possible_agents)}
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        if seed is not None:
+            self.game.seed(seed)
+        self.game.reset()
+        self.agents = self.possible_agents[:]
+        return self._observations(), self._infos()
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        unknown = set(actions) - set(self.possible_agents)
+        if unknown:
+            raise choice_error("agent", sorted(unknown)[0], self.possible_agents)
+        joint = np.array([[int(actions.get(agent, self.game.noop_action)) for agent in self.possible_agents]])
+        rewards, terminated = self.game.step(joint)
+        truncated = bool(self.game.t[0] >= self.game.max_steps) and not bool(terminated[0])
+        obs, infos = self._observations(), self._infos()
+        if terminated[0] or truncated:
+            episode = {name: float(values[0]) for name, values in self.game.episode_metrics().items()}
+            for info in infos.values():
+                info["episode"] = episode
+        agents = self.agents
+        self.agents = [] if terminated[0] or truncated else agents
+        return (
+            obs,
+            {agent: float(rewards[0, i]) for i, agent in enumerate(self.possible_agents)},
+            {agent: bool(terminated[0]) for agent in agents},
+            {agent: truncated for agent in agents},
+            infos,
+        )
+
+    def state(self) -> np.ndarray:
+        """Global state: the normalised entity positions (the belief-target positions), flattened."""
+        return self.game.extras()["positions"][0].ravel()
+
+    def render(self) -> Any:
+        if self.render_mode is None:
+            return None
+        if self.render_mode == "rgb_array":
+            return self.game.render_rgb(0)
+        text = self.game.render_ansi(0)
+        if self.render_mode == "human":
+            print(text)
+            return None
+        return text
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,61 @@
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+from bepal_envs import list_envs, make_env
+
+
+@pytest.mark.parametrize("env_id", list_envs())
+def test_parallel_api(env_id):
+    parallel_api_test(make_env(env_id), num_cycles=100)
+
+
+@pytest.mark.parametrize("env_id, overrides", [("pp-moving", {}), ("tj-hard", {}), ("pp", {"obs_encoding": "ic3net"})])
+def test_parallel_seed(env_id, overrides):
+    parallel_seed_test(lambda: make_env(env_id, **overrides), num_cycles=50)
+
+
+@pytest.mark.parametrize("env_id", ["pp-moving", "tj-medium"])
+def test_same_seed_same_game_different_seed_differs(env_id):
+    def rollout(seed):
+        env = make_env(env_id)
+        obs, _ = env.reset(seed=seed)
+        frames = [np.stack(list(obs.values()))]
+        rng = np.random.default_rng(0)
+        while env.agents:
+            obs, *_ = env.step({a: int(rng.integers(env.action_space(a).n)) for a in env.agents})
+            frames.append(np.stack(list(obs.values())))
+        return np.stack(frames)
+
+    assert np.array_equal(rollout(3), rollout(3))
+    assert not np.array_equal(rollout(3), rollout(4))
+
+
+@pytest.mark.parametrize("env_id", ["pp-obstacles", "tj-hard"])
+def test_render_modes(env_id, capsys):
+    env = make_env(env_id, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    size = env.game.grid_size * 12
+    assert frame.dtype == np.uint8 and frame.shape == (size, size, 3)
+    text_env = make_env(env_id, render_mode="ansi")
+    text_env.reset(seed=0)
+    text = text_env.render()
+    assert text.count("\n") == env.game.grid_size  # header + D rows
+    human = make_env(env_id, render_mode="human")
+    human.reset(seed=0)
+    assert human.render() is None and "t=0" in capsys.readouterr().out
+
+
+def test_bad_render_mode_names_choices():
+    with pytest.raises(ValueError, match="rgb_array"):
+        make_env("pp", render_mode="window")
+
+
+def test_episode_metrics_in_final_infos():
+    env = make_env("pp", max_steps=3)
+    env.reset(seed=0)
+    for _ in range(3):
+        _, _, _, truncations, infos = env.step({a: 4 for a in env.agents})
+    assert all(truncations.values()) and env.agents == []
+    assert set(infos["predator_0"]["episode"]) == {"success", "steps_to_capture"}
