@@ -99,6 +99,8 @@ class BatchedGame(ABC):
     noop_action: ClassVar[int] = 0
     #: names of the per-episode metrics reported in ``info["episode"]``
     metric_names: ClassVar[tuple[str, ...]] = ()
+    #: layout of the vector belief target a learner builds from ``extras()`` (see bepal_zoo.common.belief)
+    vector_target: ClassVar[str] = "entities"
 
     n_agents: int
     n_actions: int

@@ -191,6 +191,7 @@ class TrafficJunction(BatchedGame):
     agent_name = "car"
     noop_action = BRAKE
     metric_names = ("success", "collisions")
+    vector_target = "cars"
     config: TrafficJunctionConfig
 
     def __init__(self, config: TrafficJunctionConfig, n_envs: int, seed: int | None = None) -> None:
@@ -221,12 +222,13 @@ class TrafficJunction(BatchedGame):
         self.wait = np.zeros((B, N), dtype=np.int64)
         self.last_action = np.zeros((B, N), dtype=np.int64)
         self.crashed = np.zeros((B, N), dtype=bool)
+        self.entered = np.zeros((B, N), dtype=bool)
         self.collisions = np.zeros(B, dtype=np.int64)
         self.cars_added = np.zeros(B, dtype=np.int64)
         self.reset()
 
     def _reset_games(self, idx: np.ndarray) -> None:
-        for array in (self._alive, self.route, self.progress, self.wait, self.last_action, self.crashed):
+        for array in (self._alive, self.route, self.progress, self.wait, self.last_action, self.crashed, self.entered):
             array[idx] = 0
         self.collisions[idx] = 0
         self.cars_added[idx] = 0
@@ -252,6 +254,7 @@ class TrafficJunction(BatchedGame):
             self.progress[games, cars] = 0
             self.wait[games, cars] = 0
             self.last_action[games, cars] = GAS
+            self.entered[games, cars] = True
             self.cars_added[games] += 1
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -266,6 +269,7 @@ class TrafficJunction(BatchedGame):
         alive &= ~done
         self.progress[done] = 0
         self.wait[done] = 0
+        self.entered[:] = False
         self._add_cars()
         pos = self.positions
         cell = (np.arange(B)[:, None] * D + pos[..., 0]) * D + pos[..., 1]
@@ -304,6 +308,7 @@ class TrafficJunction(BatchedGame):
     def extras(self) -> dict[str, np.ndarray]:
         return {
             "alive": self._alive.copy(),
+            "agent_starts": self.entered.copy(),
             "positions": self.positions.astype(np.float32) / np.float32(self.grid_size - 1),
         }
 

@@ -91,10 +91,18 @@ class TeamVecEnv:
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if dones.any():
             metrics = self.game.episode_metrics()
+            alive = self.game.alive()
             for i in np.flatnonzero(dones):
                 episode = {"r": float(self._returns[i]), "l": int(self._lengths[i])}
                 episode.update({name: float(values[i]) for name, values in metrics.items()})
-                infos[i] = {"terminal_observation": obs[i], "TimeLimit.truncated": bool(truncated[i]), "episode": episode}
+                infos[i] = {
+                    "terminal_observation": obs[i],
+                    "terminal_alive": alive[i].copy(),
+                    "TimeLimit.truncated": bool(truncated[i]),
+                    "episode": episode,
+                }
+                if "success" in episode:
+                    infos[i]["is_success"] = episode["success"] > 0
             self.game.reset(dones)
             self._returns[dones] = 0.0
             self._lengths[dones] = 0
@@ -110,7 +118,8 @@ class TeamVecEnv:
 
         Always ``alive`` ``(B, N)`` and ``positions`` ``(B, E, 2)`` (entities normalised by ``D - 1``;
         Predator-Prey: the predators then the prey; Traffic Junction: the cars, (0, 0) when outside the
-        system); ``belief_grid`` ``(B, N, 3, G, G)`` when the game was made with ``belief_grid=True``.
+        system); ``agent_starts`` ``(B, N)`` where a slot holds a new agent (a car that just entered);
+        ``belief_grid`` ``(B, N, 3, G, G)`` when the game was made with ``belief_grid=True``.
         """
         return self.game.extras()
 

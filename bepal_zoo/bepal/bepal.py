@@ -1,0 +1,394 @@
+"""BEPAL: an on-policy actor-critic for communicating recurrent teams, with belief auxiliary losses.
+
+Loss (all terms mean-reduced over the valid agent-steps)::
+
+    policy + vf_coef * value - ent_coef * entropy
+        + aux_coef * (vector_coef * L_vec + grid_coef * L_grid)          # lambda * (mu * L_vec + nu * L_grid)
+        + imitation_coef(progress) * KL(teacher || pi)
+
+``n_epochs=1`` and ``clip_range=None`` is A2C (with ``gamma=1, gae_lambda=1`` the authors' REINFORCE with a
+learned baseline); ``clip_range`` set and ``n_epochs > 1`` is PPO.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import FloatSchedule, explained_variance
+from stable_baselines3.common.vec_env import VecEnv
+from torch.nn import functional as F
+
+from bepal_zoo.bepal.policies import CommActorCriticPolicy, CommNetPolicy, IC3NetPolicy, MAGICPolicy, TarMACPolicy, TeamState
+from bepal_zoo.common.belief import masked_mse, vector_target_shape, vector_targets
+from bepal_zoo.common.buffers import TeamRolloutBuffer
+
+SelfBEPAL = TypeVar("SelfBEPAL", bound="BEPAL")
+
+
+def _constant_or_schedule(value: float | Schedule) -> Schedule:
+    return value if callable(value) else FloatSchedule(float(value))
+
+
+class BEPAL(OnPolicyAlgorithm):
+    """Belief-based predictive auxiliary learning for communicating teams (SB3 ``OnPolicyAlgorithm``).
+
+    :param policy: ``"TarMACPolicy"``, ``"MAGICPolicy"``, ``"IC3NetPolicy"``, ``"CommNetPolicy"`` or a class
+    :param env: a team-batched ``TeamVecEnv`` (``bepal_envs.make_vec_env``)
+    :param learning_rate: learning rate, constant or a schedule of the remaining progress
+    :param n_steps: steps per game and rollout (whole games are kept together)
+    :param batch_size: games per minibatch (None: all games of the rollout)
+    :param n_epochs: passes over each rollout
+    :param gamma: discount factor
+    :param gae_lambda: GAE lambda (1: Monte-Carlo return minus baseline, 0: TD(0))
+    :param clip_range: PPO clipping (None: no clipping, the A2C/REINFORCE gradient)
+    :param normalize_advantage: standardise advantages per minibatch
+    :param ent_coef: entropy coefficient
+    :param vf_coef: value-loss coefficient
+    :param max_grad_norm: gradient clipping norm (None: no clipping)
+    :param bptt_len: truncated back-propagation length
+    :param aux_coef: lambda, the weight of the belief losses (0 turns the decoders off)
+    :param vector_coef: mu, the weight of the vector belief loss
+    :param grid_coef: nu, the weight of the grid belief loss (needs ``belief_grid=True`` in the env)
+    :param grid_every: compute the grid loss on every ``grid_every``-th step only
+    :param motion_horizon: k of the k-step future displacement target
+    :param imitation_coef: weight (or schedule of the remaining progress) of KL(teacher || pi)
+    :param teacher_prob: probability (or schedule) that the env's teacher acts at a step, where the env
+        provides ``teacher_action`` in its extras
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "TarMACPolicy": TarMACPolicy,
+        "MAGICPolicy": MAGICPolicy,
+        "IC3NetPolicy": IC3NetPolicy,
+        "CommNetPolicy": CommNetPolicy,
+    }
+    policy: CommActorCriticPolicy
+
+    def __init__(
+        self,
+        policy: str | type[CommActorCriticPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-3,
+        n_steps: int = 40,
+        batch_size: int | None = None,
+        n_epochs: int = 1,
+        gamma: float = 1.0,
+        gae_lambda: float = 1.0,
+        clip_range: float | Schedule | None = None,
+        normalize_advantage: bool = True,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float | None = 0.5,
+        bptt_len: int = 10,
+        aux_coef: float = 0.0,
+        vector_coef: float = 1.0,
+        grid_coef: float = 0.0,
+        grid_every: int = 4,
+        motion_horizon: int = 5,
+        imitation_coef: float | Schedule = 0.0,
+        teacher_prob: float | Schedule = 0.0,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "cpu",
+        _init_setup_model: bool = True,
+    ) -> None:
+        if isinstance(env, str) or not hasattr(env, "get_extras"):
+            raise ValueError(f"BEPAL needs a team-batched env from bepal_envs.make_vec_env(...), got {env!r}")
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm if max_grad_norm is not None else float("inf"),
+            use_sde=False,
+            sde_sample_freq=-1,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+            supported_action_spaces=(spaces.MultiDiscrete,),
+        )
+        self.batch_size, self.n_epochs, self.clip_range = batch_size, n_epochs, clip_range
+        self.normalize_advantage, self.bptt_len = normalize_advantage, bptt_len
+        self.aux_coef, self.vector_coef, self.grid_coef = aux_coef, vector_coef, grid_coef
+        self.grid_every, self.motion_horizon = grid_every, motion_horizon
+        self.imitation_coef, self.teacher_prob = imitation_coef, teacher_prob
+        self._last_state: TeamState | None = None
+        self._last_agent_starts: np.ndarray | None = None
+        self.ep_metric_buffer: dict[str, deque] = {}
+        if _init_setup_model:
+            self._setup_model()
+
+    # -------------------------------------------------------------------------------------------- setup
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        assert self.env is not None
+        self.clip_range_schedule = None if self.clip_range is None else _constant_or_schedule(self.clip_range)
+        self.imitation_schedule = _constant_or_schedule(self.imitation_coef)
+        self.teacher_schedule = _constant_or_schedule(self.teacher_prob)
+        n_agents, obs_dim = self.observation_space.shape  # type: ignore[misc]
+        extras = self.env.get_extras()  # type: ignore[attr-defined]
+        self.vector_target = self.env.get_attr("vector_target")[0]
+        policy_kwargs = dict(self.policy_kwargs)
+        if self.aux_coef > 0 and self.vector_coef > 0:
+            n_entities = extras["positions"].shape[1]
+            policy_kwargs.setdefault("vector_decoder", vector_target_shape(self.vector_target, n_agents, n_entities))
+        if self.aux_coef > 0 and self.grid_coef > 0:
+            if "belief_grid" not in extras:
+                raise ValueError("grid_coef > 0 needs an env made with belief_grid=True (it provides the grid targets)")
+            channels, grid_size = extras["belief_grid"].shape[2], extras["belief_grid"].shape[-1]
+            policy_kwargs.setdefault("grid_decoder", (channels, grid_size))
+        self.rollout_buffer = TeamRolloutBuffer(  # type: ignore[assignment]
+            self.n_steps, self.n_envs, n_agents, obs_dim, self.device, self.gamma, self.gae_lambda, self.grid_every
+        )
+        self.policy = self.policy_class(  # type: ignore[assignment]
+            self.observation_space, self.action_space, self.lr_schedule, **policy_kwargs
+        )
+        self.policy = self.policy.to(self.device)
+
+    def _excluded_save_params(self) -> list[str]:
+        # the rollout position is not saved: a loaded model starts fresh episodes in whatever env it gets
+        rollout = ["_last_obs", "_last_episode_starts", "_last_state", "_last_agent_starts", "ep_metric_buffer"]
+        return [*super()._excluded_save_params(), *rollout, "clip_range_schedule", "imitation_schedule", "teacher_schedule"]
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        env_reset = reset_num_timesteps or self._last_obs is None  # SB3 resets the env in these cases
+        fresh = env_reset or self._last_state is None
+        out = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        if fresh:
+            if not env_reset:
+                self._last_obs = self.env.reset()  # type: ignore[union-attr]
+                self._last_episode_starts = np.ones(self.n_envs, dtype=bool)
+            self._last_state = self.policy.initial_state(self.n_envs)
+            self._last_agent_starts = np.zeros((self.n_envs, self.policy.n_agents), dtype=bool)
+        return out
+
+    # ------------------------------------------------------------------------------------------ rollouts
+    def _to_tensor(self, array: np.ndarray, dtype: th.dtype = th.float32) -> th.Tensor:
+        return th.as_tensor(array, dtype=dtype, device=self.device)
+
+    def collect_rollouts(  # type: ignore[override]
+        self, env: VecEnv, callback: BaseCallback, rollout_buffer: TeamRolloutBuffer, n_rollout_steps: int
+    ) -> bool:
+        assert self._last_obs is not None and self._last_state is not None and self._last_agent_starts is not None
+        self.policy.set_training_mode(False)
+        rollout_buffer.reset(self._last_state)
+        callback.on_rollout_start()
+        extras = env.get_extras()  # type: ignore[attr-defined]
+        teacher_p = self.teacher_schedule(self._current_progress_remaining)
+        for _ in range(n_rollout_steps):
+            alive = extras["alive"]
+            starts = self._last_episode_starts[:, None] | self._last_agent_starts
+            out = self.policy.act(
+                self._to_tensor(self._last_obs), self._last_state, self._to_tensor(starts, th.bool), self._to_tensor(alive, th.bool)
+            )
+            actions, gates = out.actions.cpu().numpy(), out.gates.cpu().numpy()
+            log_probs = out.log_probs.cpu().numpy()
+            teacher = None
+            if "teacher_action" in extras:
+                acting = np.random.random(self.n_envs) < teacher_p
+                teacher = (extras["teacher_action"], acting)
+                actions = np.where(acting[:, None], extras["teacher_action"], actions)
+            new_obs, rewards, dones, infos = env.step(actions)
+            self.num_timesteps += env.num_envs
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+            self._update_info_buffer(infos, dones)
+            rewards = self._bootstrap_time_limits(rewards, dones, infos, out.state)
+            rollout_buffer.add(
+                self._last_obs,  # type: ignore[arg-type]
+                actions,
+                gates,
+                rewards,
+                out.values.cpu().numpy(),
+                log_probs,
+                alive,
+                starts,
+                self._last_episode_starts,
+                dones,
+                extras,
+                noise=None if out.noise is None else out.noise.cpu().numpy(),
+                teacher=teacher,
+            )
+            extras = env.get_extras()  # type: ignore[attr-defined]
+            self._last_obs, self._last_state = new_obs, out.state  # type: ignore[assignment]
+            self._last_episode_starts = dones
+            self._last_agent_starts = extras.get("agent_starts", np.zeros_like(extras["alive"]))
+
+        starts = self._last_episode_starts[:, None] | self._last_agent_starts
+        next_state = self.policy.reset_state(self._last_state, self._to_tensor(starts, th.bool))
+        last_values = self.policy.value_of(self._to_tensor(self._last_obs), next_state, self._to_tensor(extras["alive"], th.bool))
+        rollout_buffer.compute_returns_and_advantage(last_values.cpu().numpy(), extras["alive"], starts)
+        self._build_targets(rollout_buffer)
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True
+
+    def _bootstrap_time_limits(
+        self, rewards: np.ndarray, dones: np.ndarray, infos: list[dict], state: TeamState
+    ) -> np.ndarray:
+        """Add ``gamma * V(terminal observation)`` to the rewards of games cut by a time limit."""
+        cut = [i for i, done in enumerate(dones) if done and infos[i].get("TimeLimit.truncated", False)]
+        if not cut or self.gamma == 0:
+            return rewards
+        idx = th.as_tensor(cut, device=self.device)
+        obs = self._to_tensor(np.stack([infos[i]["terminal_observation"] for i in cut]))
+        alive = np.stack([infos[i].get("terminal_alive", np.ones(self.policy.n_agents, dtype=bool)) for i in cut])
+        values = self.policy.value_of(obs, TeamState(*(s[idx] for s in state)), self._to_tensor(alive, th.bool))
+        rewards = rewards.copy()
+        rewards[cut] += self.gamma * values.cpu().numpy() * alive
+        return rewards
+
+    def _build_targets(self, buffer: TeamRolloutBuffer) -> None:
+        if self.policy.vector_decoder is None or buffer.positions is None:
+            buffer.vector_targets = None
+            return
+        buffer.vector_targets = vector_targets(
+            self.vector_target, buffer.positions, buffer.episode_starts, buffer.actions, buffer.alive, self.motion_horizon
+        )
+
+    def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
+        super()._update_info_buffer(infos, dones)
+        for info in infos:
+            episode = info.get("episode")
+            if episode:
+                for key, value in episode.items():
+                    if key not in ("r", "l", "t"):
+                        self.ep_metric_buffer.setdefault(key, deque(maxlen=self._stats_window_size)).append(value)
+
+    def dump_logs(self, iteration: int = 0) -> None:
+        for key, values in self.ep_metric_buffer.items():
+            if values:
+                self.logger.record(f"rollout/ep_{key}_mean", float(np.mean(values)))
+        super().dump_logs(iteration)
+
+    # -------------------------------------------------------------------------------------------- update
+    def train(self) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        progress = self._current_progress_remaining
+        clip_range = None if self.clip_range_schedule is None else self.clip_range_schedule(progress)
+        imitation_coef = self.imitation_schedule(progress)
+        buffer: TeamRolloutBuffer = self.rollout_buffer  # type: ignore[assignment]
+        batch_size = self.batch_size or self.n_envs
+        decode = self.aux_coef > 0
+        logs: dict[str, list[float]] = {}
+
+        def log(key: str, value: th.Tensor | float) -> None:
+            logs.setdefault(key, []).append(value.item() if isinstance(value, th.Tensor) else float(value))
+
+        for _ in range(self.n_epochs):
+            order = np.random.permutation(self.n_envs)
+            for start in range(0, self.n_envs, batch_size):
+                data = buffer.samples(order[start : start + batch_size])
+                out = self.policy.evaluate_sequence(
+                    data.observations,
+                    data.init_state,
+                    data.starts,
+                    data.alive,
+                    data.actions,
+                    data.gates,
+                    noise=data.noise,
+                    bptt_len=self.bptt_len,
+                    decode=decode,
+                    grid_steps=buffer.grid_steps,
+                )
+                mask = data.alive.float()
+                n_valid = mask.sum().clamp(min=1.0)
+                advantages = data.advantages
+                if self.normalize_advantage:
+                    mean = (advantages * mask).sum() / n_valid
+                    std = (((advantages - mean) * mask).pow(2).sum() / n_valid).sqrt()
+                    advantages = (advantages - mean) / (std + 1e-8)
+                if clip_range is None:
+                    policy_loss = -(advantages * out.log_probs * mask).sum() / n_valid
+                else:
+                    ratio = th.exp(out.log_probs - data.old_log_probs)
+                    surrogate = th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range))
+                    policy_loss = -(surrogate * mask).sum() / n_valid
+                    log("clip_fraction", ((th.abs(ratio - 1) > clip_range).float() * mask).sum() / n_valid)
+                    log("approx_kl", (((ratio - 1) - th.log(ratio)) * mask).sum() / n_valid)
+                value_loss = ((data.returns - out.values).pow(2) * mask).sum() / n_valid
+                entropy = (out.entropy * mask).sum() / n_valid
+                loss = policy_loss + self.vf_coef * value_loss - self.ent_coef * entropy
+                if out.vector is not None and data.vector_targets is not None:
+                    vector_loss = masked_mse(out.vector, data.vector_targets.unsqueeze(2), mask)
+                    loss = loss + self.aux_coef * self.vector_coef * vector_loss
+                    log("vector_loss", vector_loss)
+                if out.grid is not None and data.grid_targets is not None:
+                    grid_mask = mask[th.as_tensor(np.flatnonzero(buffer.grid_steps))]
+                    grid_loss = masked_mse(out.grid, data.grid_targets, grid_mask)
+                    loss = loss + self.aux_coef * self.grid_coef * grid_loss
+                    log("grid_loss", grid_loss)
+                if imitation_coef > 0 and data.teacher_actions is not None and data.teacher_mask is not None:
+                    taught = mask * data.teacher_mask.unsqueeze(-1).float()
+                    # KL(one-hot teacher || pi) = -log pi(teacher action)
+                    nll = -out.action_log_probs.gather(-1, data.teacher_actions.unsqueeze(-1)).squeeze(-1)
+                    imitation_loss = (nll * taught).sum() / taught.sum().clamp(min=1.0)
+                    loss = loss + imitation_coef * imitation_loss
+                    log("imitation_loss", imitation_loss)
+                self.policy.optimizer.zero_grad()
+                loss.backward()
+                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+                self.policy.optimizer.step()
+                log("policy_gradient_loss", policy_loss)
+                log("value_loss", value_loss)
+                log("entropy_loss", -entropy)
+                log("loss", loss)
+        self._n_updates += self.n_epochs
+        for key, values in logs.items():
+            self.logger.record(f"train/{key}", float(np.mean(values)))
+        alive = buffer.alive
+        self.logger.record("train/explained_variance", explained_variance(buffer.values[alive], buffer.returns[alive]))
+        self.logger.record("train/talk_rate", float(buffer.gates[alive].mean()) if alive.any() else 0.0)
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        if clip_range is not None:
+            self.logger.record("train/clip_range", clip_range)
+
+    def learn(  # type: ignore[override]
+        self: SelfBEPAL,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "BEPAL",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfBEPAL:
+        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+    def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: th.device | str = "auto") -> None:
+        """Load parameters; belief-decoder weights are dropped when this policy was built without decoders."""
+        if isinstance(load_path_or_dict, dict) and "policy" in load_path_or_dict:
+            policy_params = load_path_or_dict["policy"]
+            own = set(self.policy.state_dict())
+            for key in [k for k in policy_params if k.split(".")[0] in ("vector_decoder", "grid_decoder") and k not in own]:
+                del policy_params[key]
+        BaseAlgorithm.set_parameters(self, load_path_or_dict, exact_match=exact_match, device=device)

@@ -1,0 +1,116 @@
+"""Belief decoders (training only) and the targets and losses they learn from.
+
+Vector targets, per viewer, one row per entity (REFERENCE.md 3.1, 3.2):
+
+* ``"entities"`` (Predator-Prey): every predator, then the prey: ``[row, col, d_row, d_col]`` with positions
+  normalised by ``D - 1`` and ``d = (p(t') - p(t)) / k``, the k-step future displacement (``t' = t + k``,
+  cut at the episode's last step or the buffer's last step).
+* ``"cars"`` (Traffic Junction, the TJ-branch form plus presence): every car: ``[row, col, one-hot id (N),
+  action at t, in system]``.
+
+Losses are means over the valid elements, so coefficients mean the same for any batch or team size.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+from torch import nn
+
+VECTOR_TARGETS = ("entities", "cars")
+
+
+class VectorDecoder(nn.Module):
+    """Two-layer MLP from an agent's belief features to ``(n_entities, n_features)``."""
+
+    def __init__(self, in_size: int, hidden_size: int, n_entities: int, n_features: int) -> None:
+        super().__init__()
+        self.shape = (n_entities, n_features)
+        self.net = nn.Sequential(nn.Linear(in_size, hidden_size), nn.ReLU(), nn.Linear(hidden_size, n_entities * n_features))
+
+    def forward(self, features: th.Tensor) -> th.Tensor:
+        return self.net(features).view(*features.shape[:-1], *self.shape)
+
+
+class GridDecoder(nn.Module):
+    """CNN from ``[h ; c]`` to ``(channels, G, G)`` maps in [0, 1] (the authors' layers, sigmoid output)."""
+
+    def __init__(self, in_size: int, channels: int = 3, grid_size: int = 10) -> None:
+        super().__init__()
+        if grid_size % 2:
+            raise ValueError(f"grid_size must be even (the decoder upsamples by 2), got {grid_size}")
+        self.base = grid_size // 2
+        self.fc = nn.Sequential(nn.Linear(in_size, 32 * self.base * self.base), nn.ReLU())
+        self.cnn = nn.Sequential(
+            nn.ConvTranspose2d(32, 16, 3, stride=2, padding=1, output_padding=1),
+            nn.ReLU(),
+            nn.Conv2d(16, 8, 3, padding=1),
+            nn.ReLU(),
+            nn.Conv2d(8, channels, 1),
+            nn.Sigmoid(),
+        )
+
+    def forward(self, features: th.Tensor) -> th.Tensor:
+        lead = features.shape[:-1]
+        x = self.fc(features.reshape(-1, features.shape[-1])).view(-1, 32, self.base, self.base)
+        out = self.cnn(x)
+        return out.view(*lead, *out.shape[1:])
+
+
+def episode_last_index(episode_starts: np.ndarray) -> np.ndarray:
+    """``(T, B)``: for every step, the index of the last step of the same episode inside the buffer."""
+    T = episode_starts.shape[0]
+    last = np.empty(episode_starts.shape, dtype=np.int64)
+    last[-1] = T - 1
+    for t in range(T - 2, -1, -1):
+        last[t] = np.where(episode_starts[t + 1], t, last[t + 1])
+    return last
+
+
+def motion_targets(positions: np.ndarray, episode_starts: np.ndarray, horizon: int) -> np.ndarray:
+    """``(T, B, E, 2)`` future displacement ``(p(t') - p(t)) / horizon``, ``t' = min(t + horizon, episode end)``."""
+    T = positions.shape[0]
+    future = np.minimum(np.arange(T)[:, None] + horizon, episode_last_index(episode_starts))  # (T, B)
+    ahead = np.take_along_axis(positions, future[:, :, None, None], axis=0)
+    return (ahead - positions) / np.float32(horizon)
+
+
+def vector_targets(
+    kind: str,
+    positions: np.ndarray,
+    episode_starts: np.ndarray,
+    actions: np.ndarray,
+    alive: np.ndarray,
+    horizon: int = 5,
+) -> np.ndarray:
+    """``(T, B, E, F)`` targets shared by all viewers (see the module docstring).
+
+    :param positions: ``(T, B, E, 2)`` normalised entity positions
+    :param episode_starts: ``(T, B)``
+    :param actions: ``(T, B, N)`` environment actions
+    :param alive: ``(T, B, N)``
+    """
+    if kind == "entities":
+        return np.concatenate([positions, motion_targets(positions, episode_starts, horizon)], axis=-1).astype(np.float32)
+    if kind == "cars":
+        T, B, N = actions.shape
+        ids = np.broadcast_to(np.eye(N, dtype=np.float32), (T, B, N, N))
+        return np.concatenate(
+            [positions, ids, actions[..., None].astype(np.float32), alive[..., None].astype(np.float32)], axis=-1
+        ).astype(np.float32)
+    raise ValueError(f"Unknown vector target {kind!r}; valid choices: {', '.join(VECTOR_TARGETS)}")
+
+
+def vector_target_shape(kind: str, n_agents: int, n_entities: int) -> tuple[int, int]:
+    if kind == "entities":
+        return n_entities, 4
+    if kind == "cars":
+        return n_agents, n_agents + 4
+    raise ValueError(f"Unknown vector target {kind!r}; valid choices: {', '.join(VECTOR_TARGETS)}")
+
+
+def masked_mse(prediction: th.Tensor, target: th.Tensor, mask: th.Tensor) -> th.Tensor:
+    """Mean squared error over the agents in ``mask`` (broadcast over the trailing target axes)."""
+    error = (prediction - target).pow(2)
+    error = error.reshape(*mask.shape, -1).mean(-1)
+    return (error * mask).sum() / mask.sum().clamp(min=1.0)

@@ -1,0 +1,153 @@
+"""Communication blocks over a team axis: every tensor is ``(B, N, ...)``, all agents at once.
+
+Each block maps the team's hidden states to one incoming message per agent. ``senders`` marks agents
+whose message may be heard (alive and, with a gate, talking); ``receivers`` marks agents that listen
+(alive). A masked sender has no effect at all on anyone's message (tested), and a masked receiver gets 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch as th
+import torch.nn.functional as F
+from torch import nn
+
+COMM_TYPES = ("tarmac", "magic", "ic3net", "commnet", "none")
+
+
+def _masked_softmax(scores: th.Tensor, mask: th.Tensor) -> th.Tensor:
+    """Softmax over the last axis restricted to ``mask``; rows without any allowed entry give zeros."""
+    weights = th.softmax(scores.masked_fill(~mask, -1e9), dim=-1)
+    return weights * mask
+
+
+def _no_self(mask: th.Tensor) -> th.Tensor:
+    """``(B, N, N)`` sender mask without the diagonal."""
+    eye = th.eye(mask.shape[-1], dtype=th.bool, device=mask.device)
+    return mask & ~eye
+
+
+class TarMACComm(nn.Module):
+    """TarMAC single-round attention: query from the receiver, key and value from each sender.
+
+    :param hidden_size: size H of hidden states and messages
+    :param key_size: size of queries and keys (16 in TarMAC and the authors' code)
+    :param authors_masking: reproduce the authors' code instead of masking properly: messages are
+        ``h * gate`` (silent senders send zeros but still take attention weight through the biases), the
+        softmax runs over all N agents including self, and dead agents are not masked
+    """
+
+    def __init__(self, hidden_size: int, key_size: int = 16, authors_masking: bool = False) -> None:
+        super().__init__()
+        self.query = nn.Linear(hidden_size, key_size)
+        self.key = nn.Linear(hidden_size, key_size)
+        self.value = nn.Linear(hidden_size, hidden_size)
+        self.out = nn.Linear(hidden_size, hidden_size)
+        self.scale = 1.0 / math.sqrt(hidden_size)  # sqrt(H), as in TarMAC's and the authors' code
+        self.authors_masking = authors_masking
+
+    def forward(self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor) -> th.Tensor:
+        if self.authors_masking:
+            messages = hidden * senders.unsqueeze(-1)
+            scores = self.query(hidden) @ self.key(messages).transpose(1, 2) * self.scale
+            return self.out(th.softmax(scores, dim=-1) @ self.value(messages))
+        scores = self.query(hidden) @ self.key(hidden).transpose(1, 2) * self.scale  # (B, N_recv, N_send)
+        mask = _no_self(senders.unsqueeze(1).expand_as(scores))
+        weights = _masked_softmax(scores, mask)
+        heard = mask.any(-1, keepdim=True) & receivers.unsqueeze(-1)
+        return self.out(weights @ self.value(hidden)) * heard
+
+
+class MeanComm(nn.Module):
+    """IC3Net/CommNet: the mean of the allowed teammates' hidden states, then a linear map."""
+
+    def __init__(self, hidden_size: int) -> None:
+        super().__init__()
+        self.out = nn.Linear(hidden_size, hidden_size)
+
+    def forward(self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor) -> th.Tensor:
+        mask = _no_self(senders.unsqueeze(1).expand(-1, senders.shape[1], -1)).float()
+        count = mask.sum(-1, keepdim=True)
+        mean = (mask @ hidden) / count.clamp(min=1.0)
+        heard = (count > 0) & receivers.unsqueeze(-1)
+        return self.out(mean) * heard
+
+
+class GraphAttention(nn.Module):
+    """Dense multi-head graph attention (GAT) over a given ``(B, N, N)`` adjacency (receiver, sender).
+
+    :param concat: concatenate the heads (else average them)
+    """
+
+    def __init__(self, in_size: int, out_size: int, n_heads: int, concat: bool) -> None:
+        super().__init__()
+        self.n_heads, self.out_size, self.concat = n_heads, out_size, concat
+        self.proj = nn.Linear(in_size, n_heads * out_size, bias=False)
+        self.att_recv = nn.Parameter(th.empty(n_heads, out_size))
+        self.att_send = nn.Parameter(th.empty(n_heads, out_size))
+        nn.init.xavier_uniform_(self.att_recv)
+        nn.init.xavier_uniform_(self.att_send)
+
+    def forward(self, x: th.Tensor, adjacency: th.Tensor) -> th.Tensor:
+        B, N, _ = x.shape
+        h = self.proj(x).view(B, N, self.n_heads, self.out_size).transpose(1, 2)  # (B, heads, N, out)
+        logits = (h * self.att_recv[:, None]).sum(-1, keepdim=True) + (h * self.att_send[:, None]).sum(-1).unsqueeze(-2)
+        logits = F.leaky_relu(logits, 0.2)  # (B, heads, N_recv, N_send)
+        adjacency = adjacency.unsqueeze(1)
+        # weights * adjacency keeps the straight-through gradient of a hard Gumbel adjacency (as MAGIC does)
+        weights = _masked_softmax(logits, adjacency > 0) * adjacency
+        out = weights @ h
+        return out.transpose(1, 2).reshape(B, N, -1) if self.concat else out.mean(1)
+
+
+class MAGICComm(nn.Module):
+    """MAGIC: a scheduler draws a directed hard graph, two graph-attention rounds carry the messages.
+
+    The scheduler scores every ordered pair from ``[h_i ; h_j]`` with an MLP and samples a hard Gumbel-softmax
+    edge (straight-through). The Gumbel noise is an input, so an update can replay the rollout's graphs.
+
+    :param gat_hidden: size per head of the first round
+    :param gat_heads: heads of the first round (concatenated)
+    :param gat_heads_out: heads of the second round (averaged)
+    :param self_loops: always let an agent hear itself, so no receiver is left without a neighbour
+    """
+
+    def __init__(
+        self, hidden_size: int, gat_hidden: int = 32, gat_heads: int = 4, gat_heads_out: int = 1, self_loops: bool = True
+    ) -> None:
+        super().__init__()
+        self.scheduler = nn.Sequential(
+            nn.Linear(2 * hidden_size, hidden_size // 2), nn.ReLU(), nn.Linear(hidden_size // 2, hidden_size // 2), nn.ReLU()
+        )
+        self.edge = nn.Linear(hidden_size // 2, 2)
+        self.round1 = GraphAttention(hidden_size, gat_hidden, gat_heads, concat=True)
+        self.round2 = GraphAttention(gat_hidden * gat_heads, hidden_size, gat_heads_out, concat=False)
+        self.self_loops = self_loops
+
+    def noise_shape(self, n_envs: int, n_agents: int) -> tuple[int, ...]:
+        return (n_envs, n_agents, n_agents, 2)
+
+    def sample_noise(self, n_envs: int, n_agents: int, device: th.device) -> th.Tensor:
+        uniform = th.rand(self.noise_shape(n_envs, n_agents), device=device).clamp(1e-10, 1.0 - 1e-10)
+        return -th.log(-th.log(uniform))
+
+    def adjacency(self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, noise: th.Tensor) -> th.Tensor:
+        B, N, H = hidden.shape
+        pairs = th.cat([hidden.unsqueeze(2).expand(B, N, N, H), hidden.unsqueeze(1).expand(B, N, N, H)], dim=-1)
+        logits = self.edge(self.scheduler(pairs))
+        soft = th.softmax(logits + noise, dim=-1)[..., 1]
+        hard = (soft > 0.5).float()
+        adjacency = hard + soft - soft.detach()  # straight-through
+        mask = (receivers.unsqueeze(-1) & senders.unsqueeze(1)).float()
+        adjacency = adjacency * mask
+        if self.self_loops:
+            eye = th.eye(N, device=hidden.device)
+            adjacency = adjacency * (1 - eye) + eye * receivers.unsqueeze(-1).float()
+        return adjacency
+
+    def forward(self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, noise: th.Tensor) -> th.Tensor:
+        hidden = hidden * senders.unsqueeze(-1)
+        adjacency = self.adjacency(hidden, senders, receivers, noise)
+        x = F.elu(self.round1(hidden, adjacency))
+        return self.round2(x, adjacency) * receivers.unsqueeze(-1)
