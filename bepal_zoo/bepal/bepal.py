@@ -58,7 +58,7 @@ class BEPAL(OnPolicyAlgorithm):
     :param aux_coef: lambda, the weight of the belief losses (0 turns the decoders off)
     :param vector_coef: mu, the weight of the vector belief loss
     :param grid_coef: nu, the weight of the grid belief loss (needs ``belief_grid=True`` in the env)
-    :param grid_every: compute the grid loss on every ``grid_every``-th step only
+    :param grid_every: compute the grid loss on every ``grid_every``-th step only (random phase per rollout)
     :param motion_horizon: k of the k-step future displacement target
     :param imitation_coef: weight (or schedule of the remaining progress) of KL(teacher || pi)
     :param teacher_prob: probability (or schedule) that the env's teacher acts at a step, where the env
@@ -92,7 +92,7 @@ class BEPAL(OnPolicyAlgorithm):
         aux_coef: float = 0.0,
         vector_coef: float = 1.0,
         grid_coef: float = 0.0,
-        grid_every: int = 4,
+        grid_every: int = 8,
         motion_horizon: int = 5,
         imitation_coef: float | Schedule = 0.0,
         teacher_prob: float | Schedule = 0.0,
@@ -199,11 +199,12 @@ class BEPAL(OnPolicyAlgorithm):
     ) -> bool:
         assert self._last_obs is not None and self._last_state is not None and self._last_agent_starts is not None
         self.policy.set_training_mode(False)
-        rollout_buffer.reset(self._last_state)
+        rollout_buffer.reset(self._last_state, grid_phase=int(np.random.randint(self.grid_every)))
         callback.on_rollout_start()
-        extras = env.get_extras()  # type: ignore[attr-defined]
+        wants_grid = rollout_buffer.grid_steps & (self.policy.grid_decoder is not None)
+        extras = env.get_extras(belief_grid=wants_grid[0])  # type: ignore[attr-defined]
         teacher_p = self.teacher_schedule(self._current_progress_remaining)
-        for _ in range(n_rollout_steps):
+        for step in range(n_rollout_steps):
             alive = extras["alive"]
             starts = self._last_episode_starts[:, None] | self._last_agent_starts
             out = self.policy.act(
@@ -238,7 +239,7 @@ class BEPAL(OnPolicyAlgorithm):
                 noise=None if out.noise is None else out.noise.cpu().numpy(),
                 teacher=teacher,
             )
-            extras = env.get_extras()  # type: ignore[attr-defined]
+            extras = env.get_extras(belief_grid=step + 1 < n_rollout_steps and wants_grid[step + 1])  # type: ignore[attr-defined]
             self._last_obs, self._last_state = new_obs, out.state  # type: ignore[assignment]
             self._last_episode_starts = dones
             self._last_agent_starts = extras.get("agent_starts", np.zeros_like(extras["alive"]))

@@ -185,11 +185,11 @@ class CommActorCriticPolicy(BasePolicy):
         noise = self.sample_noise(obs.shape[0])
         features, state = self.core(obs, state, alive, noise)
         logits, gate_logits, values = self.heads(features)
-        dist = Categorical(logits=logits)
+        dist = Categorical(logits=logits, validate_args=False)
         actions = logits.argmax(-1) if deterministic else dist.sample()
         log_probs = dist.log_prob(actions)
         if gate_logits is not None:
-            gate_dist = Categorical(logits=gate_logits)
+            gate_dist = Categorical(logits=gate_logits, validate_args=False)
             gates = gate_logits.argmax(-1) if deterministic else gate_dist.sample()
             log_probs = log_probs + gate_dist.log_prob(gates)
         else:
@@ -236,10 +236,10 @@ class CommActorCriticPolicy(BasePolicy):
         feats = th.stack(features)
         logits, gate_logits, values = self.heads(feats)
         action_log_probs = th.log_softmax(logits, dim=-1)
-        dist = Categorical(logits=logits)
+        dist = Categorical(logits=logits, validate_args=False)
         log_probs, entropy = dist.log_prob(actions), dist.entropy()
         if gate_logits is not None:
-            gate_dist = Categorical(logits=gate_logits)
+            gate_dist = Categorical(logits=gate_logits, validate_args=False)
             log_probs = log_probs + gate_dist.log_prob(gates)
             entropy = entropy + gate_dist.entropy()
         vector = grid = None

@@ -37,7 +37,7 @@ class TeamRolloutBuffer:
     car entering); ``dones[t, b]`` marks games whose episode ended with step t.
 
     :param grid_every: keep the grid belief target on every ``grid_every``-th step only (the grid decoder is
-        the costly part of the update, so its loss is subsampled in time)
+        the costly part of the update, so its loss is subsampled in time, with a random phase per rollout)
     """
 
     def __init__(
@@ -49,7 +49,7 @@ class TeamRolloutBuffer:
         device: th.device,
         gamma: float,
         gae_lambda: float,
-        grid_every: int = 4,
+        grid_every: int = 8,
     ) -> None:
         self.n_steps, self.n_envs, self.n_agents, self.obs_dim = n_steps, n_envs, n_agents, obs_dim
         self.device, self.gamma, self.gae_lambda, self.grid_every = device, gamma, gae_lambda, grid_every
@@ -76,9 +76,14 @@ class TeamRolloutBuffer:
         self.init_state: TeamState | None = None
         self.pos = 0
 
-    def reset(self, init_state: TeamState) -> None:
+    def reset(self, init_state: TeamState, grid_phase: int = 0) -> None:
+        """Start a new rollout from ``init_state``; grid targets are kept where ``(t + grid_phase) % grid_every == 0``.
+
+        Drawing ``grid_phase`` at random per rollout lets every time step be supervised over training.
+        """
         self.pos = 0
         self.init_state = TeamState(*(s.clone() for s in init_state))
+        self.grid_steps = (np.arange(self.n_steps) + grid_phase) % self.grid_every == 0
 
     def _lazy(self, name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
         array = getattr(self, name)

@@ -146,8 +146,11 @@ class BatchedGame(ABC):
         """``(B, N)`` bool: agents in play."""
 
     @abstractmethod
-    def extras(self) -> dict[str, np.ndarray]:
-        """Training-only arrays describing the current state (belief targets)."""
+    def extras(self, belief_grid: bool = True) -> dict[str, np.ndarray]:
+        """Training-only arrays describing the current state (belief targets).
+
+        :param belief_grid: include the (costly) pooled belief grid where the game keeps one
+        """
 
     @abstractmethod
     def episode_metrics(self) -> dict[str, np.ndarray]:

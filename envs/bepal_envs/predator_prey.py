@@ -343,14 +343,14 @@ class PredatorPrey(BatchedGame):
     def alive(self) -> np.ndarray:
         return self._alive
 
-    def extras(self) -> dict[str, np.ndarray]:
+    def extras(self, belief_grid: bool = True) -> dict[str, np.ndarray]:
         D = self.grid_size
         entities = np.concatenate([self.predators, self.prey[:, None, :]], axis=1)
         out = {
             "alive": self._alive.copy(),
             "positions": entities.astype(np.float32) / np.float32(D - 1),
         }
-        if self.config.belief_grid:
+        if self.config.belief_grid and belief_grid:
             G = self.config.belief_grid_size
             out["belief_grid"] = np.empty((self.n_envs, self.n_agents, 3, G, G), dtype=np.float32)
             out["belief_grid"][:, :, 0] = self._pooled_walls[:, None]

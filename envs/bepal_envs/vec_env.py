@@ -113,15 +113,16 @@ class TeamVecEnv:
         self.step_async(actions)
         return self.step_wait()
 
-    def get_extras(self) -> dict[str, np.ndarray]:
+    def get_extras(self, belief_grid: bool = True) -> dict[str, np.ndarray]:
         """Training-only arrays for the state the last returned observation shows.
 
         Always ``alive`` ``(B, N)`` and ``positions`` ``(B, E, 2)`` (entities normalised by ``D - 1``;
         Predator-Prey: the predators then the prey; Traffic Junction: the cars, (0, 0) when outside the
         system); ``agent_starts`` ``(B, N)`` where a slot holds a new agent (a car that just entered);
-        ``belief_grid`` ``(B, N, 3, G, G)`` when the game was made with ``belief_grid=True``.
+        ``belief_grid`` ``(B, N, 3, G, G)`` when the game was made with ``belief_grid=True`` (pass
+        ``belief_grid=False`` to skip it on steps that do not need it).
         """
-        return self.game.extras()
+        return self.game.extras(belief_grid)
 
     def alive(self) -> np.ndarray:
         """``(B, N)`` agents in play in the current state."""

@@ -1,0 +1,92 @@
+"""Training speed: env-steps/s of the env alone, of rollouts (env + policy) and of full training.
+
+    python -m bepal_zoo.benchmark                                  # pp-obstacles and tj-hard
+    python -m bepal_zoo.benchmark --envs pp-moving --n-envs 128 --num-threads 1
+
+Full training is ``BEPAL.learn`` (rollout + update) with TarMAC and every belief decoder the env supports
+(vector, and the grid on Predator-Prey, its loss on every ``--grid-every``-th step). Hidden size: 64 on
+Predator-Prey and 128 on Traffic Junction unless ``--hidden-size`` is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch as th
+
+from bepal_envs import get_spec, list_envs, make_vec_env
+from bepal_envs.predator_prey import PredatorPrey
+from bepal_zoo.bepal.bepal import BEPAL
+
+
+def make_model(env_id: str, n_envs: int, hidden_size: int | None, grid_every: int, comm: str, seed: int = 0) -> BEPAL:
+    is_pp = get_spec(env_id).game is PredatorPrey
+    env = make_vec_env(env_id, n_envs, seed=seed, **({"belief_grid": True} if is_pp else {}))
+    hidden = hidden_size or (64 if is_pp else 128)
+    return BEPAL(
+        "TarMACPolicy",
+        env,
+        n_steps=env.game.max_steps,
+        aux_coef=1.0,
+        vector_coef=1.0,
+        grid_coef=1.0 if is_pp else 0.0,
+        grid_every=grid_every,
+        policy_kwargs={"hidden_size": hidden, "comm": comm},
+        seed=seed,
+    )
+
+
+def env_speed(model: BEPAL, steps: int) -> float:
+    env = model.get_env()
+    n_envs, n_agents, n_actions = env.num_envs, model.policy.n_agents, model.policy.n_actions
+    actions = np.random.default_rng(0).integers(0, n_actions, size=(steps, n_envs, n_agents))
+    env.reset()
+    start = time.perf_counter()
+    for t in range(steps):
+        env.step(actions[t])
+        env.get_extras()  # type: ignore[attr-defined]
+    return steps * n_envs / (time.perf_counter() - start)
+
+
+def rollout_speed(model: BEPAL, iterations: int) -> float:
+    model.learn(1)  # sets up the logger, env and recurrent state
+    buffer = model.rollout_buffer
+    start = time.perf_counter()
+    for _ in range(iterations):
+        model.collect_rollouts(model.env, model._init_callback(None), buffer, model.n_steps)  # type: ignore[arg-type]
+    return iterations * model.n_steps * model.n_envs / (time.perf_counter() - start)
+
+
+def training_speed(model: BEPAL, iterations: int) -> float:
+    steps = iterations * model.n_steps * model.n_envs
+    model.learn(model.n_steps * model.n_envs)  # warm-up iteration
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    return steps / (time.perf_counter() - start)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--envs", nargs="+", default=["pp-obstacles", "tj-hard"], choices=list_envs(), metavar="ID")
+    parser.add_argument("--n-envs", type=int, default=256, help="games per batch")
+    parser.add_argument("--num-threads", type=int, default=2, help="torch threads")
+    parser.add_argument("--hidden-size", type=int, default=None)
+    parser.add_argument("--grid-every", type=int, default=8, help="grid belief loss on every k-th step")
+    parser.add_argument("--comm", default="tarmac", choices=["tarmac", "magic", "ic3net", "commnet", "none"])
+    parser.add_argument("--iterations", type=int, default=3, help="rollout/update iterations to time")
+    args = parser.parse_args(argv)
+    th.set_num_threads(args.num_threads)
+    print(f"B={args.n_envs} threads={args.num_threads} comm={args.comm} grid_every={args.grid_every}")
+    print(f"{'env':<16}{'env only':>12}{'rollout':>12}{'training':>12}   (env-steps/s)")
+    for env_id in args.envs:
+        model = make_model(env_id, args.n_envs, args.hidden_size, args.grid_every, args.comm)
+        env_only = env_speed(model, model.n_steps * args.iterations)
+        rollout = rollout_speed(model, args.iterations)
+        training = training_speed(model, args.iterations)
+        print(f"{env_id:<16}{env_only:>12,.0f}{rollout:>12,.0f}{training:>12,.0f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
