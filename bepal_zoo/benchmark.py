@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -23,7 +24,8 @@ from bepal_zoo.bepal.bepal import BEPAL
 
 def make_model(env_id: str, n_envs: int, hidden_size: int | None, grid_every: int, comm: str, seed: int = 0) -> BEPAL:
     is_pp = get_spec(env_id).game is PredatorPrey
-    env = make_vec_env(env_id, n_envs, seed=seed, **({"belief_grid": True} if is_pp else {}))
+    overrides: dict = {"belief_grid": True} if is_pp else {}
+    env = make_vec_env(env_id, n_envs, seed=seed, **overrides)
     hidden = hidden_size or (64 if is_pp else 128)
     return BEPAL(
         "TarMACPolicy",
@@ -39,14 +41,14 @@ def make_model(env_id: str, n_envs: int, hidden_size: int | None, grid_every: in
 
 
 def env_speed(model: BEPAL, steps: int) -> float:
-    env = model.get_env()
+    env: Any = model.get_env()
     n_envs, n_agents, n_actions = env.num_envs, model.policy.n_agents, model.policy.n_actions
     actions = np.random.default_rng(0).integers(0, n_actions, size=(steps, n_envs, n_agents))
     env.reset()
     start = time.perf_counter()
     for t in range(steps):
         env.step(actions[t])
-        env.get_extras()  # type: ignore[attr-defined]
+        env.get_extras()
     return steps * n_envs / (time.perf_counter() - start)
 
 

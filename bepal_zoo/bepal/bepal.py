@@ -13,7 +13,7 @@ learned baseline); ``clip_range`` set and ``n_epochs > 1`` is PPO.
 from __future__ import annotations
 
 from collections import deque
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, TypeVar, cast
 
 import numpy as np
 import torch as th
@@ -24,9 +24,8 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule, explained_variance
-from stable_baselines3.common.vec_env import VecEnv
-from torch.nn import functional as F
 
+from bepal_envs.vec_env import TeamVecEnv
 from bepal_zoo.bepal.policies import CommActorCriticPolicy, CommNetPolicy, IC3NetPolicy, MAGICPolicy, TarMACPolicy, TeamState
 from bepal_zoo.common.belief import masked_mse, vector_target_shape, vector_targets
 from bepal_zoo.common.buffers import TeamRolloutBuffer
@@ -63,6 +62,9 @@ class BEPAL(OnPolicyAlgorithm):
     :param imitation_coef: weight (or schedule of the remaining progress) of KL(teacher || pi)
     :param teacher_prob: probability (or schedule) that the env's teacher acts at a step, where the env
         provides ``teacher_action`` in its extras
+    :param bootstrap_time_limits: add ``gamma * V(terminal observation)`` at time limits. Turn it off for the
+        authors' ``gamma=1`` Monte-Carlo form: the episodes have a fixed length the recurrent agents can count,
+        and with ``gamma=1`` bootstrapping would chain episodes into an unbounded return
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
@@ -71,12 +73,12 @@ class BEPAL(OnPolicyAlgorithm):
         "IC3NetPolicy": IC3NetPolicy,
         "CommNetPolicy": CommNetPolicy,
     }
-    policy: CommActorCriticPolicy
+    policy: CommActorCriticPolicy  # type: ignore[assignment]
 
     def __init__(
         self,
         policy: str | type[CommActorCriticPolicy],
-        env: GymEnv | str,
+        env: TeamVecEnv | GymEnv | str | None,
         learning_rate: float | Schedule = 1e-3,
         n_steps: int = 40,
         batch_size: int | None = None,
@@ -96,6 +98,7 @@ class BEPAL(OnPolicyAlgorithm):
         motion_horizon: int = 5,
         imitation_coef: float | Schedule = 0.0,
         teacher_prob: float | Schedule = 0.0,
+        bootstrap_time_limits: bool = True,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -104,11 +107,11 @@ class BEPAL(OnPolicyAlgorithm):
         device: th.device | str = "cpu",
         _init_setup_model: bool = True,
     ) -> None:
-        if isinstance(env, str) or not hasattr(env, "get_extras"):
+        if env is not None and (isinstance(env, str) or not hasattr(env, "get_extras")):
             raise ValueError(f"BEPAL needs a team-batched env from bepal_envs.make_vec_env(...), got {env!r}")
         super().__init__(
-            policy,
-            env,
+            policy,  # type: ignore[arg-type]
+            env,  # type: ignore[arg-type]
             learning_rate=learning_rate,
             n_steps=n_steps,
             gamma=gamma,
@@ -132,6 +135,7 @@ class BEPAL(OnPolicyAlgorithm):
         self.aux_coef, self.vector_coef, self.grid_coef = aux_coef, vector_coef, grid_coef
         self.grid_every, self.motion_horizon = grid_every, motion_horizon
         self.imitation_coef, self.teacher_prob = imitation_coef, teacher_prob
+        self.bootstrap_time_limits = bootstrap_time_limits
         self._last_state: TeamState | None = None
         self._last_agent_starts: np.ndarray | None = None
         self.ep_metric_buffer: dict[str, deque] = {}
@@ -142,18 +146,19 @@ class BEPAL(OnPolicyAlgorithm):
     def _setup_model(self) -> None:
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
-        assert self.env is not None
         self.clip_range_schedule = None if self.clip_range is None else _constant_or_schedule(self.clip_range)
         self.imitation_schedule = _constant_or_schedule(self.imitation_coef)
         self.teacher_schedule = _constant_or_schedule(self.teacher_prob)
         n_agents, obs_dim = self.observation_space.shape  # type: ignore[misc]
-        extras = self.env.get_extras()  # type: ignore[attr-defined]
-        self.vector_target = self.env.get_attr("vector_target")[0]
         policy_kwargs = dict(self.policy_kwargs)
-        if self.aux_coef > 0 and self.vector_coef > 0:
+        # Decoders are built from the env's targets; a model loaded without an env plays without them.
+        extras = None if self.env is None else self.env.get_extras()  # type: ignore[attr-defined]
+        if self.env is not None:
+            self.vector_target = self.env.get_attr("vector_target")[0]
+        if extras is not None and self.aux_coef > 0 and self.vector_coef > 0:
             n_entities = extras["positions"].shape[1]
             policy_kwargs.setdefault("vector_decoder", vector_target_shape(self.vector_target, n_agents, n_entities))
-        if self.aux_coef > 0 and self.grid_coef > 0:
+        if extras is not None and self.aux_coef > 0 and self.grid_coef > 0:
             if "belief_grid" not in extras:
                 raise ValueError("grid_coef > 0 needs an env made with belief_grid=True (it provides the grid targets)")
             channels, grid_size = extras["belief_grid"].shape[2], extras["belief_grid"].shape[-1]
@@ -184,7 +189,7 @@ class BEPAL(OnPolicyAlgorithm):
         out = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if fresh:
             if not env_reset:
-                self._last_obs = self.env.reset()  # type: ignore[union-attr]
+                self._last_obs = self.env.reset()  # type: ignore[union-attr,assignment]
                 self._last_episode_starts = np.ones(self.n_envs, dtype=bool)
             self._last_state = self.policy.initial_state(self.n_envs)
             self._last_agent_starts = np.zeros((self.n_envs, self.policy.n_agents), dtype=bool)
@@ -195,23 +200,28 @@ class BEPAL(OnPolicyAlgorithm):
         return th.as_tensor(array, dtype=dtype, device=self.device)
 
     def collect_rollouts(  # type: ignore[override]
-        self, env: VecEnv, callback: BaseCallback, rollout_buffer: TeamRolloutBuffer, n_rollout_steps: int
+        self, env: TeamVecEnv, callback: BaseCallback, rollout_buffer: TeamRolloutBuffer, n_rollout_steps: int
     ) -> bool:
-        assert self._last_obs is not None and self._last_state is not None and self._last_agent_starts is not None
+        assert self._last_state is not None and self._last_agent_starts is not None
+        obs = cast(np.ndarray, self._last_obs)
+        state, episode_starts, agent_starts = (
+            self._last_state,
+            cast(np.ndarray, self._last_episode_starts),
+            self._last_agent_starts,
+        )
         self.policy.set_training_mode(False)
-        rollout_buffer.reset(self._last_state, grid_phase=int(np.random.randint(self.grid_every)))
+        rollout_buffer.reset(state, grid_phase=int(np.random.randint(self.grid_every)))
         callback.on_rollout_start()
         wants_grid = rollout_buffer.grid_steps & (self.policy.grid_decoder is not None)
-        extras = env.get_extras(belief_grid=wants_grid[0])  # type: ignore[attr-defined]
+        extras = env.get_extras(belief_grid=bool(wants_grid[0]))
         teacher_p = self.teacher_schedule(self._current_progress_remaining)
         for step in range(n_rollout_steps):
             alive = extras["alive"]
-            starts = self._last_episode_starts[:, None] | self._last_agent_starts
+            starts = episode_starts[:, None] | agent_starts
             out = self.policy.act(
-                self._to_tensor(self._last_obs), self._last_state, self._to_tensor(starts, th.bool), self._to_tensor(alive, th.bool)
+                self._to_tensor(obs), state, self._to_tensor(starts, th.bool), self._to_tensor(alive, th.bool)
             )
             actions, gates = out.actions.cpu().numpy(), out.gates.cpu().numpy()
-            log_probs = out.log_probs.cpu().numpy()
             teacher = None
             if "teacher_action" in extras:
                 acting = np.random.random(self.n_envs) < teacher_p
@@ -225,28 +235,29 @@ class BEPAL(OnPolicyAlgorithm):
             self._update_info_buffer(infos, dones)
             rewards = self._bootstrap_time_limits(rewards, dones, infos, out.state)
             rollout_buffer.add(
-                self._last_obs,  # type: ignore[arg-type]
+                obs,
                 actions,
                 gates,
                 rewards,
                 out.values.cpu().numpy(),
-                log_probs,
+                out.log_probs.cpu().numpy(),
                 alive,
                 starts,
-                self._last_episode_starts,
+                episode_starts,
                 dones,
                 extras,
                 noise=None if out.noise is None else out.noise.cpu().numpy(),
                 teacher=teacher,
             )
-            extras = env.get_extras(belief_grid=step + 1 < n_rollout_steps and wants_grid[step + 1])  # type: ignore[attr-defined]
-            self._last_obs, self._last_state = new_obs, out.state  # type: ignore[assignment]
-            self._last_episode_starts = dones
-            self._last_agent_starts = extras.get("agent_starts", np.zeros_like(extras["alive"]))
+            extras = env.get_extras(belief_grid=step + 1 < n_rollout_steps and bool(wants_grid[step + 1]))
+            obs, state, episode_starts = new_obs, out.state, dones
+            agent_starts = extras.get("agent_starts", np.zeros_like(extras["alive"]))
+            self._last_obs, self._last_state, self._last_episode_starts = obs, state, episode_starts
+            self._last_agent_starts = agent_starts
 
-        starts = self._last_episode_starts[:, None] | self._last_agent_starts
-        next_state = self.policy.reset_state(self._last_state, self._to_tensor(starts, th.bool))
-        last_values = self.policy.value_of(self._to_tensor(self._last_obs), next_state, self._to_tensor(extras["alive"], th.bool))
+        starts = episode_starts[:, None] | agent_starts
+        next_state = self.policy.reset_state(state, self._to_tensor(starts, th.bool))
+        last_values = self.policy.value_of(self._to_tensor(obs), next_state, self._to_tensor(extras["alive"], th.bool))
         rollout_buffer.compute_returns_and_advantage(last_values.cpu().numpy(), extras["alive"], starts)
         self._build_targets(rollout_buffer)
         callback.update_locals(locals())
@@ -258,7 +269,7 @@ class BEPAL(OnPolicyAlgorithm):
     ) -> np.ndarray:
         """Add ``gamma * V(terminal observation)`` to the rewards of games cut by a time limit."""
         cut = [i for i, done in enumerate(dones) if done and infos[i].get("TimeLimit.truncated", False)]
-        if not cut or self.gamma == 0:
+        if not cut or self.gamma == 0 or not self.bootstrap_time_limits:
             return rewards
         idx = th.as_tensor(cut, device=self.device)
         obs = self._to_tensor(np.stack([infos[i]["terminal_observation"] for i in cut]))
@@ -390,6 +401,9 @@ class BEPAL(OnPolicyAlgorithm):
         if isinstance(load_path_or_dict, dict) and "policy" in load_path_or_dict:
             policy_params = load_path_or_dict["policy"]
             own = set(self.policy.state_dict())
-            for key in [k for k in policy_params if k.split(".")[0] in ("vector_decoder", "grid_decoder") and k not in own]:
+            dropped = [k for k in policy_params if k.split(".")[0] in ("vector_decoder", "grid_decoder") and k not in own]
+            for key in dropped:
                 del policy_params[key]
+            if dropped:  # the saved optimizer state covers the dropped parameters too: start it afresh
+                load_path_or_dict["policy.optimizer"] = self.policy.optimizer.state_dict()
         BaseAlgorithm.set_parameters(self, load_path_or_dict, exact_match=exact_match, device=device)

@@ -113,7 +113,7 @@ class CommActorCriticPolicy(BasePolicy):
         self.value_net = nn.Linear(self.features_size, 1)
         self.vector_decoder = VectorDecoder(self.features_size, H, *self.vector_shape) if self.vector_shape else None
         self.grid_decoder = GridDecoder(self.features_size + H, *self.grid_shape) if self.grid_shape else None
-        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

@@ -1,0 +1,81 @@
+"""Callbacks: periodic team evaluation with best-model saving (SB3 ``EvalCallback`` for team envs)."""
+
+from __future__ import annotations
+
+import os
+from typing import Any, cast
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from bepal_zoo.bepal.policies import CommActorCriticPolicy
+from bepal_zoo.common.evaluation import evaluate_team_policy
+
+
+class TeamEvalCallback(BaseCallback):
+    """Evaluate every ``eval_freq`` env-steps; log ``eval/*``, append to ``evaluations.npz``, keep the best model.
+
+    :param eval_env: a TeamVecEnv separate from the training env
+    :param eval_freq: evaluate every this many environment steps (all games counted)
+    :param n_eval_episodes: episodes per evaluation
+    :param log_path: folder of ``evaluations.npz`` (None: not written)
+    :param best_model_save_path: folder of ``best_model.zip`` (highest mean team return; None: not saved)
+    :param deterministic: greedy actions (the paper reports stochastic play)
+    """
+
+    def __init__(
+        self,
+        eval_env: Any,
+        eval_freq: int = 10_000,
+        n_eval_episodes: int = 64,
+        log_path: str | None = None,
+        best_model_save_path: str | None = None,
+        deterministic: bool = False,
+        verbose: int = 1,
+    ) -> None:
+        super().__init__(verbose)
+        self.eval_env, self.eval_freq, self.n_eval_episodes = eval_env, eval_freq, n_eval_episodes
+        self.log_path, self.best_model_save_path, self.deterministic = log_path, best_model_save_path, deterministic
+        self.best_mean_reward = -np.inf
+        self.last_mean_reward = -np.inf
+        self.history: dict[str, list] = {"timesteps": []}
+        self._next_eval = eval_freq
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.num_timesteps >= self._next_eval:
+            while self._next_eval <= self.num_timesteps:
+                self._next_eval += self.eval_freq
+            self.evaluate()
+        return True
+
+    def evaluate(self) -> dict[str, np.ndarray]:
+        policy = cast(CommActorCriticPolicy, self.model.policy)
+        results = evaluate_team_policy(policy, self.eval_env, self.n_eval_episodes, self.deterministic)
+        self.history["timesteps"].append(self.num_timesteps)
+        for key, values in results.items():
+            self.history.setdefault(key, []).append(values)
+        mean_reward = float(results["r"].mean())
+        self.last_mean_reward = mean_reward
+        self.logger.record("eval/mean_reward", mean_reward)
+        self.logger.record("eval/mean_ep_length", float(results["l"].mean()))
+        for key, values in results.items():
+            if key not in ("r", "l"):
+                self.logger.record(f"eval/mean_{key}", float(values.mean()))
+        if self.verbose >= 1:
+            metrics = "  ".join(f"{k}={v.mean():.3f}" for k, v in results.items() if k not in ("r", "l"))
+            print(f"Eval num_timesteps={self.num_timesteps}, team return={mean_reward:.2f}  {metrics}")
+        if self.log_path is not None:
+            os.makedirs(self.log_path, exist_ok=True)
+            arrays = {
+                "timesteps": np.asarray(self.history["timesteps"]),
+                "results": np.asarray(self.history["r"]),
+                "ep_lengths": np.asarray(self.history["l"]),
+            }
+            arrays.update({k: np.asarray(v) for k, v in self.history.items() if k not in ("timesteps", "r", "l")})
+            np.savez(os.path.join(self.log_path, "evaluations.npz"), **arrays)  # type: ignore[arg-type]
+        if mean_reward > self.best_mean_reward:
+            self.best_mean_reward = mean_reward
+            if self.best_model_save_path is not None:
+                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+        self.logger.dump(self.num_timesteps)
+        return results

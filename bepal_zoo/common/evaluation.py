@@ -1,0 +1,48 @@
+"""Evaluation of team policies on a TeamVecEnv: team return, length and the env's episode metrics."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from bepal_zoo.bepal.policies import CommActorCriticPolicy
+
+
+def evaluate_team_policy(
+    policy: CommActorCriticPolicy, env: Any, n_eval_episodes: int = 64, deterministic: bool = False
+) -> dict[str, np.ndarray]:
+    """Play ``n_eval_episodes`` episodes (all games of ``env`` in parallel) and report per-episode results.
+
+    :return: ``{"r": team returns, "l": lengths, <metric>: values}``, each of length ``n_eval_episodes``,
+        taken in the order the episodes finished
+    """
+    if n_eval_episodes < 1:
+        raise ValueError(f"n_eval_episodes must be >= 1, got {n_eval_episodes}")
+    policy.set_training_mode(False)
+    device = policy.device
+    obs = env.reset()
+    state = policy.initial_state(env.num_envs)
+    starts = np.ones((env.num_envs, policy.n_agents), dtype=bool)
+    extras = env.get_extras(belief_grid=False)
+    results: dict[str, list[float]] = {}
+    finished = 0
+    while finished < n_eval_episodes:
+        out = policy.act(
+            th.as_tensor(obs, dtype=th.float32, device=device),
+            state,
+            th.as_tensor(starts, device=device),
+            th.as_tensor(extras["alive"], device=device),
+            deterministic=deterministic,
+        )
+        obs, _, dones, infos = env.step(out.actions.cpu().numpy())
+        extras = env.get_extras(belief_grid=False)
+        state = out.state
+        starts = dones[:, None] | extras.get("agent_starts", np.zeros_like(extras["alive"]))
+        for i in np.flatnonzero(dones):
+            if finished < n_eval_episodes:
+                for key, value in infos[i]["episode"].items():
+                    results.setdefault(key, []).append(value)
+                finished += 1
+    return {key: np.asarray(values, dtype=np.float64) for key, values in results.items()}

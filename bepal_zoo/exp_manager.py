@@ -1,0 +1,127 @@
+"""Experiment manager: hyperparameters, envs, model, callbacks and the run folder of one training run.
+
+Run folder (rl-baselines3-zoo layout)::
+
+    <log_folder>/<algo>/<env_id>_<N>/
+        <env_id>.zip                 final model
+        best_model.zip               best mean team return at evaluation
+        rl_model_<steps>_steps.zip   checkpoints (--save-freq)
+        evaluations.npz              timesteps, results (team returns), ep_lengths, env metrics
+        progress.csv                 training log (and TensorBoard under --tensorboard-log)
+        <env_id>/config.yml          the hyperparameters used
+        <env_id>/args.yml            the command-line arguments
+        <env_id>/command.txt         the command line
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+from typing import Any
+
+import torch as th
+import yaml
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+from stable_baselines3.common.logger import configure
+
+from bepal_envs import make_vec_env
+from bepal_zoo.bepal.bepal import BEPAL
+from bepal_zoo.common.callbacks import TeamEvalCallback
+from bepal_zoo.utils import get_latest_run_id, read_hyperparams, split_hyperparams
+
+
+class ExperimentManager:
+    """Builds and runs one experiment from parsed ``bepal_zoo.train`` arguments."""
+
+    def __init__(self, args: argparse.Namespace, argv: list[str]) -> None:
+        self.args, self.argv = args, argv
+        self.algo, self.env_id = args.algo, args.env
+        hyperparams = read_hyperparams(self.algo, self.env_id, args.conf_file)
+        hyperparams.update(args.hyperparams or {})
+        self.hyperparams = hyperparams
+        self.zoo, self.model_kwargs = split_hyperparams(self.algo, hyperparams)
+        self.n_envs = args.n_envs or int(self.zoo.get("n_envs", 64))
+        self.n_timesteps = args.n_timesteps if args.n_timesteps > 0 else int(self.zoo.get("n_timesteps", 1_000_000))
+        self.env_kwargs = dict(self.zoo.get("env_kwargs", {}))
+        self.seed = args.seed
+        log_path = os.path.join(args.log_folder, self.algo)
+        self.save_path = os.path.join(log_path, f"{self.env_id}_{get_latest_run_id(log_path, self.env_id) + 1}")
+        self.params_path = os.path.join(self.save_path, self.env_id)
+
+    def create_envs(self, n_envs: int, eval_env: bool = False) -> Any:
+        seed = None if self.seed is None else self.seed + (10_000 if eval_env else 0)
+        return make_vec_env(self.env_id, n_envs, seed=seed, **self.env_kwargs)
+
+    def setup_experiment(self) -> BEPAL:
+        num_threads = self.args.num_threads or self.zoo.get("num_threads")
+        if num_threads:
+            th.set_num_threads(int(num_threads))
+        env = self.create_envs(self.n_envs)
+        if self.args.trained_agent:
+            if not os.path.isfile(self.args.trained_agent):
+                raise FileNotFoundError(f"--trained-agent {self.args.trained_agent!r} is not a file")
+            kwargs = {k: v for k, v in self.model_kwargs.items() if k not in ("policy_kwargs",)}
+            model = BEPAL.load(self.args.trained_agent, env=env, **kwargs)
+        else:
+            model = BEPAL(
+                self.zoo["policy"],
+                env,
+                seed=self.seed,
+                tensorboard_log=self.args.tensorboard_log or None,
+                verbose=self.args.verbose,
+                **self.model_kwargs,
+            )
+        formats = ["stdout", "csv"] if self.args.verbose else ["csv"]
+        if self.args.tensorboard_log:
+            formats.append("tensorboard")
+        model.set_logger(configure(self.save_path, formats))
+        return model
+
+    def callbacks(self) -> list[BaseCallback]:
+        callbacks: list[BaseCallback] = []
+        if self.args.save_freq > 0:
+            callbacks.append(
+                CheckpointCallback(
+                    max(self.args.save_freq // self.n_envs, 1), self.save_path, name_prefix="rl_model", verbose=0
+                )
+            )
+        if self.args.eval_freq > 0:
+            n_eval_envs = min(self.args.eval_episodes, 64)
+            callbacks.append(
+                TeamEvalCallback(
+                    self.create_envs(n_eval_envs, eval_env=True),
+                    eval_freq=self.args.eval_freq,
+                    n_eval_episodes=self.args.eval_episodes,
+                    log_path=self.save_path,
+                    best_model_save_path=self.save_path,
+                    deterministic=self.args.deterministic_eval,
+                    verbose=self.args.verbose,
+                )
+            )
+        return callbacks
+
+    def save_config(self) -> None:
+        os.makedirs(self.params_path, exist_ok=True)
+        with open(os.path.join(self.params_path, "config.yml"), "w") as file:
+            yaml.safe_dump({**self.hyperparams, "n_envs": self.n_envs, "n_timesteps": self.n_timesteps}, file)
+        with open(os.path.join(self.params_path, "args.yml"), "w") as file:
+            yaml.safe_dump(vars(self.args), file)
+        with open(os.path.join(self.params_path, "command.txt"), "w") as file:
+            file.write(" ".join(["python -m bepal_zoo.train", *map(shlex.quote, self.argv)]) + "\n")
+
+    def learn(self, model: BEPAL) -> None:
+        try:
+            model.learn(
+                self.n_timesteps,
+                callback=self.callbacks(),
+                progress_bar=self.args.progress,
+                reset_num_timesteps=not self.args.trained_agent,
+                tb_log_name=f"{self.env_id}_{os.path.basename(self.save_path)}",
+            )
+        except KeyboardInterrupt:
+            pass  # keep what was learned: the model is saved below
+        finally:
+            model.save(os.path.join(self.save_path, self.env_id))
+            print(f"Saving to {self.save_path}", file=sys.stderr if not self.args.verbose else sys.stdout)

@@ -1,0 +1,54 @@
+"""Train a zoo agent, rl-baselines3-zoo style.
+
+python -m bepal_zoo.train --algo bepal --env pp-moving
+python -m bepal_zoo.train --algo tarmac --env tj-easy -n 500000 --seed 1 --eval-freq 50000 --progress
+python -m bepal_zoo.train --algo bepal --env pp --hyperparams n_envs:32 aux_coef:2.0
+python -m bepal_zoo.train --algo bepal --env pp --trained-agent logs/bepal/pp_1/pp.zip   # continue
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from bepal_envs import list_envs
+from bepal_zoo.exp_manager import ExperimentManager
+from bepal_zoo.utils import ALGOS, parse_key_values
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
+    parser.add_argument("--env", required=True, choices=list_envs(), metavar="ENV", help=f"one of {', '.join(list_envs())}")
+    parser.add_argument("-n", "--n-timesteps", type=int, default=-1, help="override the YAML n_timesteps")
+    parser.add_argument("-f", "--log-folder", default="logs", help="root of the run folders")
+    parser.add_argument("--seed", type=int, default=None, help="random seed (same seed -> same run)")
+    parser.add_argument("--eval-freq", type=int, default=25_000, help="evaluate every n env-steps (<= 0: never)")
+    parser.add_argument("--eval-episodes", type=int, default=64, help="episodes per evaluation")
+    parser.add_argument("--deterministic-eval", action="store_true", help="greedy actions at evaluation")
+    parser.add_argument("--save-freq", type=int, default=-1, help="checkpoint every n env-steps (<= 0: never)")
+    parser.add_argument("-tb", "--tensorboard-log", default="", help="TensorBoard log folder")
+    parser.add_argument("-i", "--trained-agent", default="", help="model .zip to continue training")
+    parser.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE", help="override YAML values")
+    parser.add_argument("-conf", "--conf-file", default=None, help="YAML file instead of hyperparams/<algo>.yml")
+    parser.add_argument("--n-envs", type=int, default=0, help="games per batch (override)")
+    parser.add_argument("--num-threads", type=int, default=0, help="torch threads (0: YAML value or torch default)")
+    parser.add_argument("--progress", action="store_true", help="show a progress bar")
+    parser.add_argument("--verbose", type=int, default=1, choices=[0, 1, 2])
+    return parser
+
+
+def train(argv: list[str] | None = None) -> str:
+    """Run ``python -m bepal_zoo.train`` with ``argv``; returns the run folder."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    args.hyperparams = parse_key_values(args.hyperparams)
+    manager = ExperimentManager(args, argv)
+    model = manager.setup_experiment()
+    manager.save_config()
+    manager.learn(model)
+    return manager.save_path
+
+
+if __name__ == "__main__":
+    train()

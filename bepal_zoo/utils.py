@@ -1,0 +1,148 @@
+"""Zoo plumbing: algorithm presets, hyperparameter parsing (no eval), schedules, run folders."""
+
+from __future__ import annotations
+
+import glob
+import inspect
+import os
+import re
+from collections.abc import Callable
+from typing import Any
+
+import torch as th
+import yaml
+
+from bepal_envs.core import choice_error
+from bepal_zoo.bepal.bepal import BEPAL
+
+# CLI algorithms are presets of one class: a baseline and its BEPAL twin differ only in the belief loss.
+ALGOS: dict[str, dict[str, Any]] = {
+    "bepal": {"policy": "TarMACPolicy", "aux": True},
+    "tarmac": {"policy": "TarMACPolicy", "aux": False},
+    "bepal_graph": {"policy": "MAGICPolicy", "aux": True},
+    "magic": {"policy": "MAGICPolicy", "aux": False},
+    "ic3net": {"policy": "IC3NetPolicy", "aux": False},
+    "commnet": {"policy": "CommNetPolicy", "aux": False},
+}
+
+OPTIMIZERS: dict[str, type[th.optim.Optimizer]] = {"adam": th.optim.Adam, "rmsprop": th.optim.RMSprop, "sgd": th.optim.SGD}
+
+# Keys the experiment manager consumes itself; every other key goes to BEPAL(...).
+ZOO_KEYS = ("n_timesteps", "n_envs", "env_kwargs", "policy", "num_threads")
+ALGO_KEYS = tuple(
+    p for p in inspect.signature(BEPAL.__init__).parameters if p not in ("self", "policy", "env", "_init_setup_model")
+)
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "imitation_coef", "teacher_prob")
+
+
+def linear_schedule(initial: float, final: float = 0.0) -> Any:
+    """Linear from ``initial`` (start of training) to ``final`` (end); SB3 passes the remaining progress."""
+
+    def schedule(progress_remaining: float) -> float:
+        return final + (initial - final) * progress_remaining
+
+    schedule.__name__ = f"linear_{initial}_{final}"
+    return schedule
+
+
+def step_schedule(value: float, until: float) -> Any:
+    """``value`` during the first ``until`` fraction of training, then 0 (a teacher warm-up)."""
+
+    def schedule(progress_remaining: float) -> float:
+        return value if 1.0 - progress_remaining < until else 0.0
+
+    return schedule
+
+
+def parse_schedule(key: str, value: Any) -> Any:
+    """Schedules from YAML values: a number, ``"lin_<x>"`` (x to 0), or ``{"linear": [start, end]}`` /
+    ``{"step": [value, until_fraction]}``."""
+    if isinstance(value, int | float):
+        return float(value)
+    if isinstance(value, str):
+        match = re.fullmatch(r"lin_([0-9.eE+-]+)", value)
+        if match:
+            return linear_schedule(float(match.group(1)))
+    if isinstance(value, dict) and len(value) == 1:
+        ((kind, args),) = value.items()
+        builders: dict[str, Callable[..., Any]] = {"linear": linear_schedule, "step": step_schedule}
+        if kind in builders and isinstance(args, list):
+            return builders[kind](*map(float, args))
+    raise ValueError(f"Bad schedule for {key}: {value!r}; use a number, 'lin_<x>', {{linear: [a, b]}} or {{step: [v, until]}}")
+
+
+def parse_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+    kwargs = dict(policy_kwargs)
+    if "optimizer_class" in kwargs:
+        name = kwargs["optimizer_class"]
+        if name not in OPTIMIZERS:
+            raise choice_error("optimizer_class", name, OPTIMIZERS)
+        kwargs["optimizer_class"] = OPTIMIZERS[name]
+    return kwargs
+
+
+def read_hyperparams(algo: str, env_id: str, path: str | None = None) -> dict[str, Any]:
+    """The YAML entry of ``env_id`` in ``hyperparams/<algo>.yml`` (or ``path``), read with ``yaml.safe_load``."""
+    if algo not in ALGOS:
+        raise choice_error("algo", algo, ALGOS)
+    path = path or os.path.join(hyperparams_dir(), f"{algo}.yml")
+    with open(path) as file:
+        table = yaml.safe_load(file) or {}
+    if env_id not in table:
+        raise ValueError(
+            f"No hyperparameters for {env_id!r} in {path}; it has: {', '.join(k for k in table if k != 'defaults')}"
+        )
+    return dict(table[env_id])
+
+
+def check_hyperparams(hyperparams: dict[str, Any]) -> None:
+    for key in hyperparams:
+        if key not in ZOO_KEYS and key not in ALGO_KEYS:
+            raise choice_error("hyperparameter", key, sorted(ZOO_KEYS + ALGO_KEYS))
+
+
+def split_hyperparams(algo: str, hyperparams: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Validate and convert YAML hyperparameters into (zoo settings, BEPAL keyword arguments)."""
+    check_hyperparams(hyperparams)
+    zoo = {k: hyperparams[k] for k in ZOO_KEYS if k in hyperparams}
+    kwargs = {k: v for k, v in hyperparams.items() if k not in ZOO_KEYS}
+    for key in SCHEDULE_KEYS:
+        if key in kwargs and kwargs[key] is not None:
+            kwargs[key] = parse_schedule(key, kwargs[key])
+    if "policy_kwargs" in kwargs:
+        kwargs["policy_kwargs"] = parse_policy_kwargs(kwargs["policy_kwargs"])
+    preset = ALGOS[algo]
+    zoo.setdefault("policy", preset["policy"])
+    if not preset["aux"]:
+        kwargs["aux_coef"] = 0.0
+    elif kwargs.get("aux_coef", 1.0) <= 0:
+        raise ValueError(f"{algo} is a belief-auxiliary preset: aux_coef must be > 0, got {kwargs['aux_coef']}")
+    else:
+        kwargs.setdefault("aux_coef", 1.0)
+    return zoo, kwargs
+
+
+def hyperparams_dir() -> str:
+    """The ``hyperparams/`` folder of the repository (next to the package)."""
+    return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "hyperparams")
+
+
+def get_latest_run_id(log_path: str, env_id: str) -> int:
+    """Highest ``N`` among ``<log_path>/<env_id>_N`` folders (0 if none), as rl-zoo3 numbers runs."""
+    best = 0
+    for path in glob.glob(os.path.join(glob.escape(log_path), f"{glob.escape(env_id)}_[0-9]*")):
+        suffix = path.rsplit("_", 1)[-1]
+        if suffix.isdigit():
+            best = max(best, int(suffix))
+    return best
+
+
+def parse_key_values(items: list[str]) -> dict[str, Any]:
+    """``["n_envs:32", "policy_kwargs:{hidden_size: 128}"]`` -> dict, values read with ``yaml.safe_load``."""
+    out = {}
+    for item in items:
+        if ":" not in item:
+            raise ValueError(f"Bad --hyperparams item {item!r}: expected key:value")
+        key, value = item.split(":", 1)
+        out[key.strip()] = yaml.safe_load(value)
+    return out

@@ -1,0 +1,65 @@
+# TarMAC baseline: the same settings as bepal.yml without the belief loss.
+
+# Keyed by env id; values are read with yaml.safe_load. See bepal_zoo/utils.py for the keys.
+
+pp: &pp
+  n_timesteps: 3000000
+  n_steps: 40
+  n_envs: 64
+  batch_size: 16
+  n_epochs: 4
+  learning_rate: 1.0e-3
+  clip_range: 0.2
+  gamma: 0.99
+  gae_lambda: 0.95
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  bptt_len: 10
+  num_threads: 1
+  policy_kwargs: {hidden_size: 64}
+
+pp-obstacles:
+  <<: *pp
+  n_timesteps: 5000000
+
+pp-moving:
+  <<: *pp
+  n_timesteps: 5000000
+
+pp-large:
+  <<: *pp
+  n_timesteps: 5000000
+  n_steps: 80
+
+tj-easy: &tj
+  n_timesteps: 500000
+  n_steps: 20
+  n_envs: 64
+  batch_size: 16
+  n_epochs: 4
+  learning_rate: 1.0e-3
+  clip_range: 0.2
+  gamma: 0.99
+  gae_lambda: 0.95
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  bptt_len: 10
+  num_threads: 1
+  policy_kwargs: {hidden_size: 128}
+
+tj-medium:
+  <<: *tj
+  n_timesteps: 2000000
+  n_steps: 40
+
+tj-hard:
+  <<: *tj
+  n_timesteps: 10000000
+  n_steps: 80
+
+tj-hard-add0.1:
+  <<: *tj
+  n_timesteps: 10000000
+  n_steps: 80

@@ -1,0 +1,165 @@
+import numpy as np
+import pytest
+import torch as th
+
+from bepal_envs import make_vec_env
+from bepal_zoo import BEPAL
+from bepal_zoo.common.belief import motion_targets, vector_targets
+from bepal_zoo.common.buffers import TeamRolloutBuffer
+from bepal_zoo.common.evaluation import evaluate_team_policy
+
+PPO = {"n_epochs": 2, "batch_size": 4, "clip_range": 0.2, "gamma": 0.99, "gae_lambda": 0.95}
+
+
+def make_model(env_id="pp", n_envs=8, seed=0, **kwargs):
+    env = make_vec_env(env_id, n_envs, seed=seed, **kwargs.pop("env_kwargs", {}))
+    kwargs.setdefault("n_steps", env.game.max_steps)
+    kwargs.setdefault("policy_kwargs", {"hidden_size": 16})
+    return BEPAL(kwargs.pop("policy", "TarMACPolicy"), env, seed=seed, **kwargs)
+
+
+def test_gae_against_a_hand_computed_example():
+    buffer = TeamRolloutBuffer(3, 1, 2, 1, th.device("cpu"), gamma=0.5, gae_lambda=0.5)
+    buffer.rewards[:, 0, :] = [[1.0, 0.0], [2.0, 0.0], [3.0, 1.0]]
+    buffer.values[:, 0, :] = [[0.5, 0.0], [1.0, 0.0], [2.0, 0.0]]
+    buffer.alive[:] = True
+    buffer.alive[2, 0, 1] = True
+    buffer.dones[:] = False
+    buffer.alive[1:, 0, 1] = [False, True]  # agent 1 leaves after step 0 and a new agent enters at step 2
+    buffer.starts[2, 0, 1] = True
+    buffer.compute_returns_and_advantage(np.array([[4.0, 9.0]]), np.array([[True, True]]), np.array([[False, False]]))
+    # agent 0: deltas d2 = 3 + .5*4 - 2 = 3, d1 = 2 + .5*2 - 1 = 2, d0 = 1 + .5*1 - .5 = 1
+    # A2 = 3, A1 = 2 + .25*3 = 2.75, A0 = 1 + .25*2.75 = 1.6875
+    assert np.allclose(buffer.advantages[:, 0, 0], [1.6875, 2.75, 3.0])
+    # agent 1: leaves after step 0 (no bootstrap), absent at 1, new at 2 with a bootstrap of 9
+    assert np.allclose(buffer.advantages[:, 0, 1], [0.0, 0.0, 1.0 + 0.5 * 9.0])
+    assert np.allclose(buffer.returns, buffer.advantages + buffer.values)
+
+
+def test_gae_lambda_one_gamma_one_is_monte_carlo():
+    buffer = TeamRolloutBuffer(4, 1, 1, 1, th.device("cpu"), gamma=1.0, gae_lambda=1.0)
+    buffer.rewards[:, 0, 0] = [1.0, 2.0, 3.0, 4.0]
+    buffer.values[:, 0, 0] = [0.3, 0.1, 0.2, 0.4]
+    buffer.alive[:] = True
+    buffer.dones[1, 0] = True  # episode ends after step 1
+    buffer.compute_returns_and_advantage(np.zeros((1, 1)), np.ones((1, 1), bool), np.ones((1, 1), bool))
+    assert np.allclose(buffer.returns[:, 0, 0], [3.0, 2.0, 7.0, 4.0])
+
+
+def test_motion_targets_look_ahead_and_stop_at_the_episode_end():
+    T = 8
+    positions = np.arange(T, dtype=np.float32)[:, None, None, None] * np.ones((T, 1, 1, 2), dtype=np.float32)
+    starts = np.zeros((T, 1), dtype=bool)
+    starts[0] = starts[6] = True
+    motion = motion_targets(positions, starts, horizon=5)[:, 0, 0, 0]
+    # episode 0..5: t' = min(t+5, 5); episode 6..7: t' = 7 (buffer end)
+    assert np.allclose(motion, [1.0, 0.8, 0.6, 0.4, 0.2, 0.0, 0.2, 0.0])
+
+
+def test_car_targets_carry_identity_action_and_presence():
+    T, N = 2, 3
+    targets = vector_targets(
+        "cars",
+        np.zeros((T, 1, N, 2), np.float32),
+        np.ones((T, 1), bool),
+        np.array([[[1, 0, 1]]] * T),
+        np.array([[[True, False, True]]] * T),
+    )
+    assert targets.shape == (T, 1, N, N + 4)
+    assert np.array_equal(targets[0, 0, :, 2 : 2 + N], np.eye(N))
+    assert targets[0, 0, :, -2].tolist() == [1, 0, 1] and targets[0, 0, :, -1].tolist() == [1, 0, 1]
+
+
+def test_learn_logs_and_builds_decoders_only_with_aux():
+    model = make_model(aux_coef=1.0, grid_coef=1.0, grid_every=4, env_kwargs={"belief_grid": True}, **PPO)
+    assert model.policy.vector_decoder is not None and model.policy.grid_decoder is not None
+    model.learn(8 * 40 * 2)
+    logged = model.logger.name_to_value
+    assert {"train/vector_loss", "train/grid_loss", "train/value_loss", "train/approx_kl"} <= set(logged)
+    assert make_model().policy.vector_decoder is None
+
+
+def test_grid_loss_needs_belief_grid_env():
+    with pytest.raises(ValueError, match="belief_grid=True"):
+        make_model(aux_coef=1.0, grid_coef=1.0)
+
+
+def test_actions_do_not_depend_on_belief_targets_or_teacher_data():
+    def rollout(perturb):
+        model = make_model(aux_coef=1.0, grid_coef=1.0, env_kwargs={"belief_grid": True})
+        env = model.env
+        original = env.get_extras
+
+        def extras(**kwargs):
+            out = original(**kwargs)
+            if perturb:
+                out["positions"] = np.random.rand(*out["positions"].shape).astype(np.float32)
+                if "belief_grid" in out:
+                    out["belief_grid"] = np.random.rand(*out["belief_grid"].shape).astype(np.float32)
+                out["teacher_action"] = np.random.randint(0, 5, out["alive"].shape)
+            return out
+
+        env.get_extras = extras
+        model.learn(8 * 40)
+        return model.rollout_buffer.actions.copy(), model.rollout_buffer.observations.copy()
+
+    actions, obs = rollout(False)
+    perturbed_actions, perturbed_obs = rollout(True)
+    assert np.array_equal(obs, perturbed_obs) and np.array_equal(actions, perturbed_actions)
+
+
+def test_same_seed_same_run_and_different_seed_differs():
+    def params(seed):
+        model = make_model(seed=seed, aux_coef=1.0, **PPO)
+        model.learn(8 * 40 * 2)
+        return th.cat([p.detach().flatten() for p in model.policy.parameters()])
+
+    assert th.equal(params(3), params(3))
+    assert not th.equal(params(3), params(4))
+
+
+def test_save_load_same_actions_and_continue_training(tmp_path):
+    model = make_model(aux_coef=1.0, **PPO)
+    model.learn(8 * 40)
+    model.save(tmp_path / "model")
+    loaded = BEPAL.load(tmp_path / "model", env=make_vec_env("pp", 8, seed=1))
+    obs = make_vec_env("pp", 8, seed=5).reset()
+    a1, s1 = model.policy.predict(obs, deterministic=True)
+    a2, s2 = loaded.policy.predict(obs, deterministic=True)
+    assert np.array_equal(a1, a2) and all(np.allclose(x, y) for x, y in zip(s1, s2, strict=True))
+    steps = loaded.num_timesteps
+    loaded.learn(8 * 40, reset_num_timesteps=False)
+    assert loaded.num_timesteps == steps + 8 * 40
+
+
+def test_zoo_agent_loads_without_decoders(tmp_path):
+    model = make_model(aux_coef=1.0, grid_coef=1.0, env_kwargs={"belief_grid": True}, **PPO)
+    model.save(tmp_path / "model")
+    plain = BEPAL.load(tmp_path / "model")  # no env: nothing to decode, so no decoders
+    assert plain.policy.vector_decoder is None and plain.policy.grid_decoder is None
+    with_env = BEPAL.load(tmp_path / "model", env=make_vec_env("pp", 8, belief_grid=True))
+    assert with_env.policy.grid_decoder is not None
+    obs = make_vec_env("pp", 8, seed=5).reset()
+    expected = model.policy.predict(obs, deterministic=True)[0]
+    assert np.array_equal(expected, plain.policy.predict(obs, deterministic=True)[0])
+    assert np.array_equal(expected, with_env.policy.predict(obs, deterministic=True)[0])
+
+
+@pytest.mark.parametrize("policy, env_id", [("MAGICPolicy", "pp"), ("IC3NetPolicy", "tj-easy"), ("CommNetPolicy", "tj-easy")])
+def test_every_policy_trains(policy, env_id):
+    model = make_model(env_id, policy=policy, aux_coef=1.0, **PPO)
+    model.learn(8 * model.n_steps * 2)
+    assert model._n_updates == 4
+
+
+def test_evaluate_team_policy_reports_metrics():
+    model = make_model("tj-easy")
+    results = evaluate_team_policy(model.policy, make_vec_env("tj-easy", 4, seed=0), n_eval_episodes=6)
+    assert set(results) == {"r", "l", "success", "collisions"} and len(results["r"]) == 6
+
+
+def test_non_team_env_is_rejected():
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="make_vec_env"):
+        BEPAL("TarMACPolicy", gym.make("CartPole-v1"))

@@ -1,0 +1,69 @@
+import os
+
+import numpy as np
+import pytest
+import yaml
+
+from bepal_envs import list_envs
+from bepal_zoo import BEPAL
+from bepal_zoo.train import train
+from bepal_zoo.utils import ALGOS, hyperparams_dir, parse_schedule, read_hyperparams, split_hyperparams
+
+
+def run(tmp_path, *extra, algo="bepal", env="pp"):
+    argv = ["--algo", algo, "--env", env, "-f", str(tmp_path), "--seed", "0", "--verbose", "0", "--hyperparams", "n_envs:8"]
+    return train([*argv, *extra])
+
+
+def test_cli_trains_and_writes_the_run_folder(tmp_path):
+    folder = run(tmp_path, "-n", "3200", "--eval-freq", "1600", "--eval-episodes", "8", "--save-freq", "1600")
+    assert folder == os.path.join(str(tmp_path), "bepal", "pp_1")
+    names = set(os.listdir(folder))
+    assert {"pp.zip", "best_model.zip", "evaluations.npz", "progress.csv", "rl_model_1600_steps.zip", "pp"} <= names
+    assert {"config.yml", "args.yml", "command.txt"} <= set(os.listdir(os.path.join(folder, "pp")))
+    evaluations = np.load(os.path.join(folder, "evaluations.npz"))
+    assert evaluations["results"].shape == (2, 8) and evaluations["steps_to_capture"].shape == (2, 8)
+    config = yaml.safe_load(open(os.path.join(folder, "pp", "config.yml")))
+    assert config["n_envs"] == 8 and config["aux_coef"] > 0
+    assert "--algo bepal" in open(os.path.join(folder, "pp", "command.txt")).read()
+    model = BEPAL.load(os.path.join(folder, "pp.zip"))
+    assert model.num_timesteps >= 3200
+    # a second run gets the next id; --trained-agent continues training
+    again = run(tmp_path, "-n", "640", "--eval-freq", "-1", "--trained-agent", os.path.join(folder, "pp.zip"))
+    assert again.endswith("pp_2") and BEPAL.load(os.path.join(again, "pp.zip")).num_timesteps >= 3200 + 640
+
+
+def test_baseline_preset_has_no_belief_loss(tmp_path):
+    folder = run(tmp_path, "-n", "320", "--eval-freq", "-1", algo="tarmac", env="tj-easy")
+    model = BEPAL.load(os.path.join(folder, "tj-easy.zip"))
+    assert model.aux_coef == 0 and model.policy.comm_type == "tarmac"
+
+
+@pytest.mark.parametrize("algo", list(ALGOS))
+def test_every_algo_has_hyperparams_for_every_pp_and_tj_id(algo):
+    table = yaml.safe_load(open(os.path.join(hyperparams_dir(), f"{algo}.yml")))
+    for env_id in list_envs():
+        zoo, kwargs = split_hyperparams(algo, dict(table[env_id]))
+        assert zoo["n_timesteps"] > 0 and (kwargs["aux_coef"] > 0) == ALGOS[algo]["aux"]
+
+
+def test_bad_names_list_the_valid_ones(tmp_path):
+    with pytest.raises(ValueError, match="n_epoch") as err:
+        split_hyperparams("bepal", {"n_epoch": 3})
+    assert "n_epochs" in str(err.value)
+    with pytest.raises(ValueError, match="tarmac"):
+        read_hyperparams("tarmc", "pp")
+    with pytest.raises(SystemExit):
+        train(["--algo", "bepal", "--env", "pp-movin"])
+    with pytest.raises(ValueError, match="aux_coef must be > 0"):
+        split_hyperparams("bepal", {"aux_coef": 0})
+
+
+def test_schedules_are_parsed_without_eval():
+    assert parse_schedule("learning_rate", 3e-4) == 3e-4
+    linear = parse_schedule("learning_rate", "lin_1e-3")
+    assert linear(1.0) == pytest.approx(1e-3) and linear(0.0) == 0.0
+    step = parse_schedule("teacher_prob", {"step": [1.0, 0.25]})
+    assert step(0.9) == 1.0 and step(0.5) == 0.0
+    with pytest.raises(ValueError, match="Bad schedule"):
+        parse_schedule("learning_rate", "__import__('os')")
