@@ -59,3 +59,15 @@ def test_episode_metrics_in_final_infos():
         _, _, _, truncations, infos = env.step({a: 4 for a in env.agents})
     assert all(truncations.values()) and env.agents == []
     assert set(infos["predator_0"]["episode"]) == {"success", "steps_to_capture"}
+
+
+def test_supersuit_turns_the_parallel_env_into_an_sb3_vec_env():
+    import supersuit as ss
+
+    venv = ss.concat_vec_envs_v1(
+        ss.pettingzoo_env_to_vec_env_v1(make_env("pp")), 2, num_cpus=0, base_class="stable_baselines3"
+    )
+    obs = venv.reset()
+    assert obs.shape == (10, 38)  # one slot per agent: 2 games x 5 predators
+    _, rewards, dones, _ = venv.step(np.full(10, 4))
+    assert rewards.shape == (10,) and dones.shape == (10,)

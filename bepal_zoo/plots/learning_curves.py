@@ -1,0 +1,80 @@
+"""Learning curves of zoo runs: evaluation (or training) metric against env-steps, mean and spread over seeds.
+
+    python -m bepal_zoo.plots.learning_curves -f logs --algos bepal tarmac --env pp --key steps_to_capture -o pp.png
+
+Reads ``evaluations.npz`` of every ``<log_folder>/<algo>/<env>_<N>/`` run (``--source train`` reads
+``progress.csv`` and its ``rollout/ep_<key>_mean`` column instead).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import glob
+import os
+
+import numpy as np
+
+
+def run_folders(log_folder: str, algo: str, env_id: str) -> list[str]:
+    pattern = os.path.join(glob.escape(log_folder), algo, f"{glob.escape(env_id)}_[0-9]*")
+    return sorted(p for p in glob.glob(pattern) if os.path.isdir(p))
+
+
+def read_curve(folder: str, key: str, source: str = "eval") -> tuple[np.ndarray, np.ndarray]:
+    """(timesteps, per-evaluation mean of ``key``) of one run; ``key`` "r" is the team return."""
+    if source == "eval":
+        data = np.load(os.path.join(folder, "evaluations.npz"))
+        name = {"r": "results", "l": "ep_lengths"}.get(key, key)
+        return data["timesteps"], data[name].mean(axis=1)
+    column = {"r": "rollout/ep_rew_mean", "l": "rollout/ep_len_mean"}.get(key, f"rollout/ep_{key}_mean")
+    with open(os.path.join(folder, "progress.csv")) as file:
+        rows = [r for r in csv.DictReader(file) if r.get(column)]
+    return np.array([float(r["time/total_timesteps"]) for r in rows]), np.array([float(r[column]) for r in rows])
+
+
+def plot(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], key: str, title: str, output: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, runs in curves.items():
+        length = min(len(t) for t, _ in runs)
+        steps = runs[0][0][:length]
+        values = np.stack([v[:length] for _, v in runs])
+        mean, low, high = values.mean(0), values.min(0), values.max(0)
+        ax.plot(steps, mean, label=f"{label} ({len(runs)} seeds)")
+        ax.fill_between(steps, low, high, alpha=0.2)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel(key)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(output, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("-f", "--log-folder", default="logs")
+    parser.add_argument("--algos", nargs="+", required=True)
+    parser.add_argument("--env", required=True)
+    parser.add_argument("--key", default="r", help="r (team return), l, or an env metric such as success")
+    parser.add_argument("--source", choices=["eval", "train"], default="eval")
+    parser.add_argument("-o", "--output", default="learning_curve.png")
+    args = parser.parse_args(argv)
+    curves = {}
+    for algo in args.algos:
+        folders = run_folders(args.log_folder, algo, args.env)
+        if not folders:
+            raise FileNotFoundError(f"No runs of {algo} on {args.env} under {args.log_folder}")
+        curves[algo] = [read_curve(folder, args.key, args.source) for folder in folders]
+    plot(curves, args.key, args.env, args.output)
+    print(f"Saved {args.output}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,27 @@
+import os
+
+import numpy as np
+
+from bepal_zoo.plots.learning_curves import main, read_curve
+
+
+def fake_run(folder, offset):
+    os.makedirs(folder)
+    steps = np.array([100, 200, 300])
+    np.savez(
+        os.path.join(folder, "evaluations.npz"),
+        timesteps=steps,
+        results=np.ones((3, 4)) * offset,
+        ep_lengths=np.full((3, 4), 40),
+        success=np.linspace(0, 1, 12).reshape(3, 4),
+    )
+
+
+def test_learning_curve_reads_runs_and_writes_a_picture(tmp_path):
+    for seed in (1, 2):
+        fake_run(tmp_path / "bepal" / f"pp_{seed}", seed)
+    steps, values = read_curve(str(tmp_path / "bepal" / "pp_1"), "success")
+    assert steps.tolist() == [100, 200, 300] and np.allclose(values, np.linspace(0, 1, 12).reshape(3, 4).mean(1))
+    out = tmp_path / "curve.png"
+    main(["-f", str(tmp_path), "--algos", "bepal", "--env", "pp", "--key", "success", "-o", str(out)])
+    assert out.stat().st_size > 1000
