@@ -7,7 +7,7 @@ Run folder (rl-baselines3-zoo layout)::
         best_model.zip               best mean team return at evaluation
         rl_model_<steps>_steps.zip   checkpoints (--save-freq)
         evaluations.npz              timesteps, results (team returns), ep_lengths, env metrics
-        progress.csv                 training log (and TensorBoard under --tensorboard-log)
+        progress.csv                 training log (TensorBoard: <tensorboard_log>/<env_id>/<algo>_<env_id>_<N>)
         <env_id>/config.yml          the hyperparameters used
         <env_id>/args.yml            the command-line arguments
         <env_id>/command.txt         the command line
@@ -24,7 +24,7 @@ from typing import Any
 import torch as th
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
-from stable_baselines3.common.logger import configure
+from stable_baselines3.common.logger import Logger, make_output_format
 
 from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
@@ -73,10 +73,13 @@ class ExperimentManager:
                 verbose=self.args.verbose,
                 **self.model_kwargs,
             )
-        formats = ["stdout", "csv"] if self.args.verbose else ["csv"]
+        formats = [make_output_format("csv", self.save_path)]
+        if self.args.verbose:
+            formats.append(make_output_format("stdout", self.save_path))
         if self.args.tensorboard_log:
-            formats.append("tensorboard")
-        model.set_logger(configure(self.save_path, formats))
+            tb_path = os.path.join(self.args.tensorboard_log, self.env_id, f"{self.algo}_{os.path.basename(self.save_path)}")
+            formats.append(make_output_format("tensorboard", tb_path))
+        model.set_logger(Logger(self.save_path, formats))
         return model
 
     def callbacks(self) -> list[BaseCallback]:

@@ -5,8 +5,8 @@
 pp: &pp
   n_timesteps: 3000000
   n_steps: 40
-  n_envs: 64
-  batch_size: 16
+  n_envs: 128
+  batch_size: 32
   n_epochs: 4
   learning_rate: 1.0e-3
   clip_range: 0.2
@@ -35,8 +35,8 @@ pp-large:
 tj-easy: &tj
   n_timesteps: 500000
   n_steps: 20
-  n_envs: 64
-  batch_size: 16
+  n_envs: 128
+  batch_size: 32
   n_epochs: 4
   learning_rate: 1.0e-3
   clip_range: 0.2

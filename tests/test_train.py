@@ -33,6 +33,12 @@ def test_cli_trains_and_writes_the_run_folder(tmp_path):
     assert again.endswith("pp_2") and BEPAL.load(os.path.join(again, "pp.zip")).num_timesteps >= 3200 + 640
 
 
+def test_tensorboard_and_progress_bar(tmp_path, capsys):
+    folder = run(tmp_path, "-n", "320", "--eval-freq", "-1", "-tb", str(tmp_path / "tb"), "--progress", env="tj-easy")
+    events = [f for _, _, files in os.walk(tmp_path / "tb") for f in files if f.startswith("events.out.tfevents")]
+    assert events and os.path.isfile(os.path.join(folder, "tj-easy.zip"))
+
+
 def test_baseline_preset_has_no_belief_loss(tmp_path):
     folder = run(tmp_path, "-n", "320", "--eval-freq", "-1", algo="tarmac", env="tj-easy")
     model = BEPAL.load(os.path.join(folder, "tj-easy.zip"))

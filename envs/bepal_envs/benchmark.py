@@ -5,8 +5,8 @@
 
 For each id it prints env-steps/s (one env-step = one game advanced by one step) of the batched
 TeamVecEnv with random actions, including observations and belief targets (``get_extras`` every step,
-with ``belief_grid`` on for Predator-Prey), of a plain Python loop over single PettingZoo games, and the
-random policy's episode statistics.
+with ``belief_grid`` on for Predator-Prey), best of three timings, of a plain Python loop over single
+PettingZoo games, and the random policy's episode statistics.
 """
 
 from __future__ import annotations
@@ -25,28 +25,25 @@ def belief_overrides(env_id: str) -> dict:
     return {"belief_grid": True} if get_spec(env_id).game is PredatorPrey else {}
 
 
-def batched_speed(env_id: str, n_envs: int, steps: int, seed: int = 0) -> tuple[float, dict[str, float]]:
+def batched_speed(env_id: str, n_envs: int, steps: int, seed: int = 0, repeats: int = 3) -> tuple[float, dict[str, float]]:
     """env-steps/s of the batched env with random actions and belief targets, and episode statistics."""
     venv = make_vec_env(env_id, n_envs, seed=seed, **belief_overrides(env_id))
     rng = np.random.default_rng(seed)
     n_actions = int(venv.action_space.nvec[0])
     actions = rng.integers(0, n_actions, size=(steps, n_envs, venv.n_agents))
-    venv.reset()
-    for t in range(min(steps, 100)):  # warm-up: caches, BLAS threads, CPU clock
-        venv.step(actions[t])
-        venv.get_extras()
-    venv.reset()
     stats: dict[str, list[float]] = defaultdict(list)
-    start = time.perf_counter()
-    for t in range(steps):
-        _, _, dones, infos = venv.step(actions[t])
-        venv.get_extras()
-        if dones.any():
+    best = np.inf
+    for _ in range(repeats):  # best of several timings: this machine's clock and caches are noisy
+        venv.reset()
+        start = time.perf_counter()
+        for t in range(steps):
+            _, _, dones, infos = venv.step(actions[t])
+            venv.get_extras()
             for i in np.flatnonzero(dones):
                 for key, value in infos[i]["episode"].items():
                     stats[key].append(value)
-    elapsed = time.perf_counter() - start
-    return steps * n_envs / elapsed, {key: float(np.mean(values)) for key, values in stats.items()}
+        best = min(best, time.perf_counter() - start)
+    return steps * n_envs / best, {key: float(np.mean(values)) for key, values in stats.items()}
 
 
 def single_loop_speed(env_id: str, steps: int, seed: int = 0) -> float:
