@@ -163,3 +163,43 @@ def test_non_team_env_is_rejected():
 
     with pytest.raises(ValueError, match="make_vec_env"):
         BEPAL("TarMACPolicy", gym.make("CartPole-v1"))
+
+
+def test_imitation_hook_executes_the_teacher_and_learns_from_it():
+    obs = make_vec_env("pp", 8, seed=9).reset()
+
+    def train_with_teacher(imitation_coef):
+        model = make_model(
+            teacher_prob=1.0,
+            imitation_coef=imitation_coef,
+            learning_rate=1e-2,
+            n_epochs=4,
+            batch_size=2,
+            clip_range=0.2,
+            env_kwargs={"max_steps": 10},
+        )
+        original = model.env.get_extras
+
+        def with_teacher(**kwargs):
+            out = original(**kwargs)
+            out["teacher_action"] = np.full(out["alive"].shape, 4)  # the teacher always stays
+            return out
+
+        model.env.get_extras = with_teacher
+        model.learn(8 * 10 * 4)
+        assert (model.rollout_buffer.actions == 4).all()  # the teacher acted at every step
+        actions = [model.policy.predict(obs, deterministic=False)[0] for _ in range(20)]
+        return model, float((np.stack(actions) == 4).mean())
+
+    imitating, p_stay = train_with_teacher(5.0)
+    assert imitating.logger.name_to_value["train/imitation_loss"] > 0
+    _, p_stay_without = train_with_teacher(0.0)
+    assert p_stay > 0.9 and p_stay > p_stay_without + 0.3
+
+
+def test_model_predict_uses_the_recurrent_signature():
+    model = make_model()
+    obs = make_vec_env("pp", 8, seed=2).reset()
+    actions, state = model.predict(obs, state=None, episode_start=np.ones(8, dtype=bool), deterministic=True)
+    again, _ = model.predict(obs, state=state, episode_start=np.zeros(8, dtype=bool), deterministic=True)
+    assert actions.shape == again.shape == (8, 5)
