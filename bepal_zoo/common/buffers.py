@@ -154,28 +154,28 @@ class TeamRolloutBuffer:
     def samples(self, games: np.ndarray) -> TeamRolloutSamples:
         """Whole trajectories of the games ``games``."""
 
-        def tensor(array: np.ndarray | None, axis: int = 1) -> th.Tensor | None:
-            if array is None:
-                return None
-            return th.as_tensor(np.take(array, games, axis=axis), device=self.device)
+        def tensor(array: np.ndarray) -> th.Tensor:
+            return th.as_tensor(np.take(array, games, axis=1), device=self.device)
+
+        def optional(array: np.ndarray | None) -> th.Tensor | None:
+            return None if array is None else tensor(array)
 
         assert self.init_state is not None
         idx = th.as_tensor(games, device=self.device)
-        init = TeamState(*(s[idx] for s in self.init_state))
         return TeamRolloutSamples(
-            observations=tensor(self.observations),  # type: ignore[arg-type]
-            actions=tensor(self.actions),  # type: ignore[arg-type]
-            gates=tensor(self.gates),  # type: ignore[arg-type]
-            old_log_probs=tensor(self.log_probs),  # type: ignore[arg-type]
-            old_values=tensor(self.values),  # type: ignore[arg-type]
-            advantages=tensor(self.advantages),  # type: ignore[arg-type]
-            returns=tensor(self.returns),  # type: ignore[arg-type]
-            alive=tensor(self.alive),  # type: ignore[arg-type]
-            starts=tensor(self.starts),  # type: ignore[arg-type]
-            init_state=init,
-            noise=tensor(self.noise),
-            vector_targets=tensor(self.vector_targets),
-            grid_targets=tensor(self.grids),
-            teacher_actions=tensor(self.teacher_actions),
-            teacher_mask=tensor(self.teacher_mask),
+            observations=tensor(self.observations),
+            actions=tensor(self.actions),
+            gates=tensor(self.gates),
+            old_log_probs=tensor(self.log_probs),
+            old_values=tensor(self.values),
+            advantages=tensor(self.advantages),
+            returns=tensor(self.returns),
+            alive=tensor(self.alive),
+            starts=tensor(self.starts),
+            init_state=TeamState(*(s[idx] for s in self.init_state)),
+            noise=optional(self.noise),
+            vector_targets=optional(self.vector_targets),
+            grid_targets=optional(self.grids),
+            teacher_actions=optional(self.teacher_actions),
+            teacher_mask=optional(self.teacher_mask),
         )
