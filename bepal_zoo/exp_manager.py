@@ -28,7 +28,7 @@ from stable_baselines3.common.logger import Logger, make_output_format
 
 from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
-from bepal_zoo.common.callbacks import TeamEvalCallback
+from bepal_zoo.common.callbacks import CurriculumCallback, TeamEvalCallback
 from bepal_zoo.utils import get_latest_run_id, read_hyperparams, split_hyperparams
 
 
@@ -84,6 +84,12 @@ class ExperimentManager:
 
     def callbacks(self) -> list[BaseCallback]:
         callbacks: list[BaseCallback] = []
+        if self.zoo.get("curriculum"):
+            schedule = {name: tuple(map(float, spec)) for name, spec in self.zoo["curriculum"].items()}
+            for name, spec in schedule.items():
+                if len(spec) != 3:
+                    raise ValueError(f"curriculum {name}: expected [start, end, fraction], got {list(spec)}")
+            callbacks.append(CurriculumCallback(schedule))  # type: ignore[arg-type]
         if self.args.save_freq > 0:
             callbacks.append(
                 CheckpointCallback(

@@ -73,3 +73,25 @@ def test_schedules_are_parsed_without_eval():
     assert step(0.9) == 1.0 and step(0.5) == 0.0
     with pytest.raises(ValueError, match="Bad schedule"):
         parse_schedule("learning_rate", "__import__('os')")
+
+
+def test_curriculum_moves_env_parameters_during_training(tmp_path):
+    folder = run(
+        tmp_path, "-n", "1600", "--eval-freq", "-1", "--hyperparams", "n_envs:8", "curriculum:{add_rate: [0.1, 0.3, 0.5]}",
+        env="tj-easy",
+    )
+    import csv
+
+    rows = list(csv.DictReader(open(os.path.join(folder, "progress.csv"))))
+    rates = [float(r["curriculum/add_rate"]) for r in rows if r.get("curriculum/add_rate")]
+    assert rates[0] == pytest.approx(0.1) and rates[-1] == pytest.approx(0.3) and rates == sorted(rates)
+
+
+def test_set_param_rejects_unknown_fields():
+    from bepal_envs import make_game
+
+    game = make_game("tj-easy", 1)
+    game.set_param("add_rate", 0.5)
+    assert game.config.add_rate == 0.5
+    with pytest.raises(ValueError, match="add_rate"):
+        game.set_param("addrate", 0.5)

@@ -1,4 +1,4 @@
-"""Callbacks: periodic team evaluation with best-model saving (SB3 ``EvalCallback`` for team envs)."""
+"""Callbacks: periodic team evaluation with best-model saving, and env-parameter curricula."""
 
 from __future__ import annotations
 
@@ -79,3 +79,25 @@ class TeamEvalCallback(BaseCallback):
                 self.model.save(os.path.join(self.best_model_save_path, "best_model"))
         self.logger.dump(self.num_timesteps)
         return results
+
+
+class CurriculumCallback(BaseCallback):
+    """Move env config fields linearly from ``start`` to ``end`` over the first ``fraction`` of training.
+
+    :param schedule: ``{name: (start, end, fraction)}``, e.g. ``{"add_rate": (0.1, 0.3, 0.5)}`` as in IC3Net's
+        Traffic Junction curriculum; the training env's game reads the field at every step
+    """
+
+    def __init__(self, schedule: dict[str, tuple[float, float, float]], verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.schedule = schedule
+
+    def _on_rollout_start(self) -> None:
+        done = 1.0 - self.model._current_progress_remaining
+        for name, (start, end, fraction) in self.schedule.items():
+            value = end if fraction <= 0 else start + (end - start) * min(done / fraction, 1.0)
+            self.training_env.env_method("set_param", name, value)
+            self.logger.record(f"curriculum/{name}", value)
+
+    def _on_step(self) -> bool:
+        return True

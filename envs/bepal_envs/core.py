@@ -118,6 +118,13 @@ class BatchedGame(ABC):
     def seed(self, seed: int | None) -> None:
         self.rng = np.random.default_rng(seed)
 
+    def set_param(self, name: str, value: Any) -> None:
+        """Change a config field between steps (e.g. a curriculum on ``add_rate``); the rules read it live."""
+        valid = {f.name for f in dataclasses.fields(self.config)}
+        if name not in valid:
+            raise choice_error(f"parameter of {type(self.config).__name__}:", name, valid)
+        setattr(self.config, name, type(getattr(self.config, name))(value))
+
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Start new episodes in the games where ``mask`` is true (all games when ``mask`` is None)."""
         mask = np.ones(self.n_envs, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
