@@ -39,7 +39,7 @@ pp-large:
   n_steps: 80
 
 tj-easy: &tj
-  n_timesteps: 500000
+  n_timesteps: 1000000
   n_steps: 20
   n_envs: 128
   batch_size: 32
@@ -57,18 +57,23 @@ tj-easy: &tj
   aux_coef: 1.0
   vector_coef: 1.0
   grid_coef: 0.0
+  # IC3Net's curriculum: add_rate from 0.1 to 0.3 over the first half (evaluation always at 0.3)
+  curriculum: {add_rate: [0.1, 0.3, 0.5]}
 
 tj-medium:
   <<: *tj
+  curriculum: null
   n_timesteps: 2000000
   n_steps: 40
 
 tj-hard:
   <<: *tj
+  curriculum: null
   n_timesteps: 10000000
   n_steps: 80
 
 tj-hard-add0.1:
   <<: *tj
+  curriculum: null
   n_timesteps: 10000000
   n_steps: 80
