@@ -77,6 +77,7 @@ class TeamEvalCallback(BaseCallback):
             self.best_mean_reward = mean_reward
             if self.best_model_save_path is not None:
                 self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
         self.logger.dump(self.num_timesteps)
         return results
 
