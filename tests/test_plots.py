@@ -3,6 +3,7 @@ import os
 import numpy as np
 
 from bepal_zoo.plots.learning_curves import main, read_curve
+from bepal_zoo.plots.summary import summary_rows
 
 
 def fake_run(folder, offset):
@@ -25,3 +26,11 @@ def test_learning_curve_reads_runs_and_writes_a_picture(tmp_path):
     out = tmp_path / "curve.png"
     main(["-f", str(tmp_path), "--algos", "bepal", "--env", "pp", "--key", "success", "-o", str(out)])
     assert out.stat().st_size > 1000
+
+
+def test_summary_table(tmp_path):
+    fake_run(tmp_path / "tarmac" / "pp_1", 3)
+    with open(tmp_path / "tarmac" / "pp_1" / "progress.csv", "w") as file:
+        file.write("time/time_elapsed,time/total_timesteps\n60,100\n120,300\n")
+    (row,) = summary_rows(str(tmp_path), ["tarmac"], "pp", "r", lower_is_better=False)
+    assert row == ["tarmac", "pp_1", "300", "2.0", "3.000", "3.000"]

@@ -77,7 +77,14 @@ def test_schedules_are_parsed_without_eval():
 
 def test_curriculum_moves_env_parameters_during_training(tmp_path):
     folder = run(
-        tmp_path, "-n", "1600", "--eval-freq", "-1", "--hyperparams", "n_envs:8", "curriculum:{add_rate: [0.1, 0.3, 0.5]}",
+        tmp_path,
+        "-n",
+        "1600",
+        "--eval-freq",
+        "-1",
+        "--hyperparams",
+        "n_envs:8",
+        "curriculum:{add_rate: [0.1, 0.3, 0.5]}",
         env="tj-easy",
     )
     import csv
