@@ -4,7 +4,8 @@
     python -m bepal_zoo.benchmark --envs pp-moving --n-envs 128 --num-threads 1
 
 Full training is ``BEPAL.learn`` (rollout + update) with TarMAC and every belief decoder the env supports
-(vector, and the grid on Predator-Prey, its loss on every ``--grid-every``-th step). Hidden size: 64 on
+(vector, and the grid on Predator-Prey, its loss on every ``--grid-every``-th step), one update per
+rollout by default (the authors' REINFORCE form; ``--n-epochs 4`` times PPO with 4 minibatches). Hidden size: 64 on
 Predator-Prey and 128 on Traffic Junction unless ``--hidden-size`` is given.
 """
 
@@ -22,7 +23,9 @@ from bepal_envs.predator_prey import PredatorPrey
 from bepal_zoo.bepal.bepal import BEPAL
 
 
-def make_model(env_id: str, n_envs: int, hidden_size: int | None, grid_every: int, comm: str, seed: int = 0) -> BEPAL:
+def make_model(
+    env_id: str, n_envs: int, hidden_size: int | None, grid_every: int, comm: str, n_epochs: int = 1, seed: int = 0
+) -> BEPAL:
     is_pp = get_spec(env_id).game is PredatorPrey
     overrides: dict = {"belief_grid": True} if is_pp else {}
     env = make_vec_env(env_id, n_envs, seed=seed, **overrides)
@@ -35,6 +38,9 @@ def make_model(env_id: str, n_envs: int, hidden_size: int | None, grid_every: in
         vector_coef=1.0,
         grid_coef=1.0 if is_pp else 0.0,
         grid_every=grid_every,
+        n_epochs=n_epochs,
+        batch_size=None if n_epochs == 1 else max(n_envs // 4, 1),
+        clip_range=None if n_epochs == 1 else 0.2,
         policy_kwargs={"hidden_size": hidden, "comm": comm},
         seed=seed,
     )
@@ -77,13 +83,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--hidden-size", type=int, default=None)
     parser.add_argument("--grid-every", type=int, default=8, help="grid belief loss on every k-th step")
     parser.add_argument("--comm", default="tarmac", choices=["tarmac", "magic", "ic3net", "commnet", "none"])
+    parser.add_argument("--n-epochs", type=int, default=1, help="1: one update per rollout (A2C form); >1: PPO, 4 minibatches")
     parser.add_argument("--iterations", type=int, default=3, help="rollout/update iterations to time")
     args = parser.parse_args(argv)
     th.set_num_threads(args.num_threads)
-    print(f"B={args.n_envs} threads={args.num_threads} comm={args.comm} grid_every={args.grid_every}")
+    print(f"B={args.n_envs} threads={args.num_threads} comm={args.comm} grid_every={args.grid_every} n_epochs={args.n_epochs}")
     print(f"{'env':<16}{'env only':>12}{'rollout':>12}{'training':>12}   (env-steps/s)")
     for env_id in args.envs:
-        model = make_model(env_id, args.n_envs, args.hidden_size, args.grid_every, args.comm)
+        model = make_model(env_id, args.n_envs, args.hidden_size, args.grid_every, args.comm, args.n_epochs)
         env_only = env_speed(model, model.n_steps * args.iterations)
         rollout = rollout_speed(model, args.iterations)
         training = training_speed(model, args.iterations)

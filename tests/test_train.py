@@ -102,3 +102,18 @@ def test_set_param_rejects_unknown_fields():
     assert game.config.add_rate == 0.5
     with pytest.raises(ValueError, match="add_rate"):
         game.set_param("addrate", 0.5)
+
+
+def test_benchmark_runs(capsys):
+    from bepal_zoo.benchmark import main as benchmark
+
+    benchmark(["--envs", "tj-easy", "--n-envs", "4", "--iterations", "1", "--num-threads", "1", "--n-epochs", "2"])
+    assert "tj-easy" in capsys.readouterr().out
+
+
+def test_env_benchmark_runs(capsys):
+    from bepal_envs.benchmark import main as benchmark
+
+    benchmark(["--envs", "pp", "tj-easy", "--n-envs", "4", "--steps", "45", "--single-steps", "45"])
+    out = capsys.readouterr().out
+    assert "pp " in out and "steps_to_capture=40" in out and "collisions=" in out
