@@ -1,4 +1,4 @@
-"""Learning curves of zoo runs: evaluation (or training) metric against env-steps, mean and spread over seeds.
+"""Learning curves of zoo runs: evaluation (or training) metric against env-steps, each seed and their mean.
 
     python -m bepal_zoo.plots.learning_curves -f logs --algos bepal tarmac --env pp --key steps_to_capture -o pp.png
 
@@ -40,13 +40,12 @@ def plot(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], key: str, title
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for label, runs in curves.items():
-        length = min(len(t) for t, _ in runs)
-        steps = runs[0][0][:length]
-        values = np.stack([v[:length] for _, v in runs])
-        mean, low, high = values.mean(0), values.min(0), values.max(0)
-        ax.plot(steps, mean, label=f"{label} ({len(runs)} seeds)")
-        ax.fill_between(steps, low, high, alpha=0.2)
+    for color, (label, runs) in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], curves.items(), strict=False):
+        for steps, values in runs:  # every seed, thin
+            ax.plot(steps, values, color=color, alpha=0.35, linewidth=0.8)
+        length = min(len(t) for t, _ in runs)  # the mean over the steps every seed has reached
+        mean = np.stack([v[:length] for _, v in runs]).mean(0)
+        ax.plot(runs[0][0][:length], mean, color=color, linewidth=2, label=f"{label} (mean of {len(runs)} seeds)")
     ax.set_xlabel("env steps")
     ax.set_ylabel(key)
     ax.set_title(title)
