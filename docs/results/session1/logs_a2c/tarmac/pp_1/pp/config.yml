@@ -1,0 +1,16 @@
+batch_size: null
+bptt_len: 10
+clip_range: null
+ent_coef: 0.01
+gae_lambda: 0.95
+gamma: 0.99
+learning_rate: 0.001
+max_grad_norm: 0.5
+n_envs: 128
+n_epochs: 1
+n_steps: 40
+n_timesteps: 2500000
+num_threads: 1
+policy_kwargs:
+  hidden_size: 64
+vf_coef: 0.5
