@@ -29,7 +29,7 @@ from stable_baselines3.common.logger import Logger, make_output_format
 from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.callbacks import CurriculumCallback, TeamEvalCallback
-from bepal_zoo.utils import get_latest_run_id, read_hyperparams, split_hyperparams
+from bepal_zoo.utils import read_hyperparams, reserve_run_folder, split_hyperparams
 
 
 class ExperimentManager:
@@ -47,7 +47,7 @@ class ExperimentManager:
         self.env_kwargs = dict(self.zoo.get("env_kwargs", {}))
         self.seed = args.seed
         log_path = os.path.join(args.log_folder, self.algo)
-        self.save_path = os.path.join(log_path, f"{self.env_id}_{get_latest_run_id(log_path, self.env_id) + 1}")
+        self.save_path = reserve_run_folder(log_path, self.env_id)
         self.params_path = os.path.join(self.save_path, self.env_id)
 
     def create_envs(self, n_envs: int, eval_env: bool = False) -> Any:

@@ -137,6 +137,22 @@ def get_latest_run_id(log_path: str, env_id: str) -> int:
     return best
 
 
+def reserve_run_folder(log_path: str, env_id: str) -> str:
+    """Create and return the next free ``<log_path>/<env_id>_<N>``.
+
+    ``os.makedirs(exist_ok=False)`` makes the reservation atomic, so runs started at the same moment get
+    different folders.
+    """
+    run_id = get_latest_run_id(log_path, env_id) + 1
+    while True:
+        path = os.path.join(log_path, f"{env_id}_{run_id}")
+        try:
+            os.makedirs(path)
+            return path
+        except FileExistsError:
+            run_id += 1
+
+
 def parse_key_values(items: list[str]) -> dict[str, Any]:
     """``["n_envs:32", "policy_kwargs:{hidden_size: 128}"]`` -> dict, values read with ``yaml.safe_load``."""
     out = {}

@@ -117,3 +117,12 @@ def test_env_benchmark_runs(capsys):
     benchmark(["--envs", "pp", "tj-easy", "--n-envs", "4", "--steps", "45", "--single-steps", "45"])
     out = capsys.readouterr().out
     assert "pp " in out and "steps_to_capture=40" in out and "collisions=" in out
+
+
+def test_run_folders_are_reserved_atomically(tmp_path):
+    from bepal_zoo.utils import reserve_run_folder
+
+    first, second = reserve_run_folder(str(tmp_path), "pp"), reserve_run_folder(str(tmp_path), "pp")
+    assert first.endswith("pp_1") and second.endswith("pp_2")  # reserved at once, before anything is written
+    os.makedirs(tmp_path / "pp_3")  # a folder another process just created
+    assert reserve_run_folder(str(tmp_path), "pp").endswith("pp_4")
