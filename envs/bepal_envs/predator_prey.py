@@ -270,11 +270,8 @@ class PredatorPrey(BatchedGame):
 
     def _mark_seen(self, idx: np.ndarray) -> None:
         """Set each predator's window (clipped to the map) to 1 in its own recency map, for games ``idx``."""
-        D, v, N = self.grid_size, self.vision, self.n_agents
-        offsets = np.arange(-v, v + 1)
-        pos = self.predators[idx]
-        rows = np.clip(pos[:, :, 0, None, None] + offsets[:, None], 0, D - 1)
-        cols = np.clip(pos[:, :, 1, None, None] + offsets[None, :], 0, D - 1)
+        D, N = self.grid_size, self.n_agents
+        rows, cols = (np.clip(x, 0, D - 1) for x in self._window_cells(self.predators[idx]))
         maps = (idx[:, None] * N + np.arange(N))[:, :, None, None]
         np.put(self.own_recency, (maps * D + rows) * D + cols, 1.0)
 
@@ -311,6 +308,11 @@ class PredatorPrey(BatchedGame):
         own = self.predators.astype(np.float32) / np.float32(D - 1)
         return np.concatenate([windows.reshape(B, N, -1), own], axis=-1)
 
+    def _window_cells(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Map rows ``(K, N, W, 1)`` and columns ``(K, N, 1, W)`` of each predator's window (may lie off the map)."""
+        offsets = np.arange(-self.vision, self.vision + 1)
+        return pos[:, :, 0, None, None] + offsets[:, None], pos[:, :, 1, None, None] + offsets[None, :]
+
     def _teammates_in_window(self) -> tuple[np.ndarray, np.ndarray]:
         """Predator j's cell in viewer i's window ``(B, i, j, 2)``, and whether it is inside it (j != i)."""
         size = 2 * self.vision + 1
@@ -321,10 +323,7 @@ class PredatorPrey(BatchedGame):
     def _observe_ic3net(self) -> np.ndarray:
         B, N, D, v = self.n_envs, self.n_agents, self.grid_size, self.vision
         size = 2 * v + 1
-        offsets = np.arange(-v, v + 1)
-        rows = self.predators[:, :, 0, None, None] + offsets[:, None]  # (B, N, W, 1)
-        cols = self.predators[:, :, 1, None, None] + offsets[None, :]  # (B, N, 1, W)
-        rows, cols = np.broadcast_arrays(rows, cols)
+        rows, cols = np.broadcast_arrays(*self._window_cells(self.predators))
         inside = (rows >= 0) & (rows < D) & (cols >= 0) & (cols < D)
         obs = np.zeros((B, N, size, size, self.vocab), dtype=np.float32)
         cell_class = np.where(inside, rows * D + cols, D * D + 1)
