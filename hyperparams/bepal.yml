@@ -14,14 +14,16 @@ pp: &pp
   gamma: 0.99
   gae_lambda: 0.95
   ent_coef: 0.01
-  vf_coef: 0.5
+  # the value head shares the LSTM trunk; the authors' value_coeff 0.01 (0.5 learns several times slower)
+  vf_coef: 0.01
   max_grad_norm: 0.5
   bptt_len: 10
   num_threads: 1
   policy_kwargs: {hidden_size: 64}
   aux_coef: 1.0
   vector_coef: 1.0
-  grid_coef: 1.0
+  # the authors' 0.5 * vec (120 summed terms) vs 0.01/N * grid (1500 terms): 20:1 on mean-reduced losses
+  grid_coef: 0.05
   grid_every: 8
   env_kwargs: {belief_grid: true}
 
@@ -49,7 +51,8 @@ tj-easy: &tj
   gamma: 0.99
   gae_lambda: 0.95
   ent_coef: 0.01
-  vf_coef: 0.5
+  # the value loss shares the trunk: collision returns of -10s would drown the policy gradient (0.5 never learns)
+  vf_coef: 0.01
   max_grad_norm: 0.5
   bptt_len: 10
   num_threads: 1

@@ -13,7 +13,8 @@ pp: &pp
   gamma: 0.99
   gae_lambda: 0.95
   ent_coef: 0.01
-  vf_coef: 0.5
+  # the value head shares the LSTM trunk; the authors' value_coeff 0.01 (0.5 learns several times slower)
+  vf_coef: 0.01
   max_grad_norm: 0.5
   bptt_len: 10
   num_threads: 1
@@ -43,7 +44,8 @@ tj-easy: &tj
   gamma: 0.99
   gae_lambda: 0.95
   ent_coef: 0.01
-  vf_coef: 0.5
+  # the value loss shares the trunk: collision returns of -10s would drown the policy gradient (0.5 never learns)
+  vf_coef: 0.01
   max_grad_norm: 0.5
   bptt_len: 10
   num_threads: 1
