@@ -2,11 +2,13 @@
 
     python -m bepal_zoo.benchmark                                  # pp-obstacles and tj-hard
     python -m bepal_zoo.benchmark --envs pp-moving --n-envs 128 --num-threads 1
+    python -m bepal_zoo.benchmark --envs rware --n-envs 64 --n-steps 50 --teacher   # the warm-up phase
 
 Full training is ``BEPAL.learn`` (rollout + update) with TarMAC and every belief decoder the env supports
 (vector, and the grid on Predator-Prey, its loss on every ``--grid-every``-th step), one update per
 rollout by default (the authors' REINFORCE form; ``--n-epochs 4`` times PPO with 4 minibatches). Hidden size: 64 on
-Predator-Prey and 128 on Traffic Junction unless ``--hidden-size`` is given.
+Predator-Prey and Robotic Warehouse, 128 on Traffic Junction unless ``--hidden-size`` is given. ``--teacher``
+lets the env's teacher act in every game and adds the imitation loss (the warm-up phase of Robotic Warehouse).
 """
 
 from __future__ import annotations
@@ -20,20 +22,34 @@ import torch as th
 
 from bepal_envs import get_spec, list_envs, make_vec_env
 from bepal_envs.predator_prey import PredatorPrey
+from bepal_envs.traffic_junction import TrafficJunction
 from bepal_zoo.bepal.bepal import BEPAL
 
 
 def make_model(
-    env_id: str, n_envs: int, hidden_size: int | None, grid_every: int, comm: str, n_epochs: int = 1, seed: int = 0
+    env_id: str,
+    n_envs: int,
+    hidden_size: int | None,
+    grid_every: int,
+    comm: str,
+    n_epochs: int = 1,
+    seed: int = 0,
+    n_steps: int | None = None,
+    teacher: bool = False,
 ) -> BEPAL:
-    is_pp = get_spec(env_id).game is PredatorPrey
+    game = get_spec(env_id).game
+    is_pp = game is PredatorPrey
     overrides: dict = {"belief_grid": True} if is_pp else {}
     env = make_vec_env(env_id, n_envs, seed=seed, **overrides)
-    hidden = hidden_size or (64 if is_pp else 128)
+    hidden = hidden_size or (128 if game is TrafficJunction else 64)
+    if teacher and not game.has_teacher:
+        raise ValueError(f"--teacher: {env_id} has no teacher (Robotic Warehouse ids have one)")
     return BEPAL(
         "TarMACPolicy",
         env,
-        n_steps=env.game.max_steps,
+        n_steps=n_steps or env.game.max_steps,
+        teacher_prob=1.0 if teacher else 0.0,
+        imitation_coef=0.5 if teacher else 0.0,
         aux_coef=1.0,
         vector_coef=1.0,
         grid_coef=1.0 if is_pp else 0.0,
@@ -52,9 +68,10 @@ def env_speed(model: BEPAL, steps: int) -> float:
     actions = np.random.default_rng(0).integers(0, n_actions, size=(steps, n_envs, n_agents))
     env.reset()
     start = time.perf_counter()
+    teacher = model.teacher_prob != 0
     for t in range(steps):
         env.step(actions[t])
-        env.get_extras()
+        env.get_extras(teacher=teacher)
     return steps * n_envs / (time.perf_counter() - start)
 
 
@@ -77,7 +94,7 @@ def training_speed(model: BEPAL, iterations: int) -> float:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--envs", nargs="+", default=["pp-obstacles", "tj-hard"], choices=list_envs(), metavar="ID")
+    parser.add_argument("--envs", nargs="+", default=["pp-obstacles", "tj-hard"], metavar="ID", help=", ".join(list_envs()))
     parser.add_argument("--n-envs", type=int, default=256, help="games per batch")
     parser.add_argument("--num-threads", type=int, default=2, help="torch threads")
     parser.add_argument("--hidden-size", type=int, default=None)
@@ -85,16 +102,33 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--comm", default="tarmac", choices=["tarmac", "magic", "ic3net", "commnet", "none"])
     parser.add_argument("--n-epochs", type=int, default=1, help="1: one update per rollout (A2C form); >1: PPO, 4 minibatches")
     parser.add_argument("--iterations", type=int, default=3, help="rollout/update iterations to time")
+    parser.add_argument("--n-steps", type=int, default=None, help="steps per rollout (default: the episode length)")
+    parser.add_argument("--teacher", action="store_true", help="the env's teacher acts and is imitated (warm-up)")
     args = parser.parse_args(argv)
+    for env_id in args.envs:
+        get_spec(env_id)  # fails early, naming the valid ids
     th.set_num_threads(args.num_threads)
-    print(f"B={args.n_envs} threads={args.num_threads} comm={args.comm} grid_every={args.grid_every} n_epochs={args.n_epochs}")
+    print(
+        f"B={args.n_envs} threads={args.num_threads} comm={args.comm} grid_every={args.grid_every} "
+        f"n_epochs={args.n_epochs} teacher={args.teacher}"
+    )
     print(f"{'env':<16}{'env only':>12}{'rollout':>12}{'training':>12}   (env-steps/s)")
     for env_id in args.envs:
-        model = make_model(env_id, args.n_envs, args.hidden_size, args.grid_every, args.comm, args.n_epochs)
+        model = make_model(
+            env_id,
+            args.n_envs,
+            args.hidden_size,
+            args.grid_every,
+            args.comm,
+            args.n_epochs,
+            n_steps=args.n_steps,
+            teacher=args.teacher,
+        )
         env_only = env_speed(model, model.n_steps * args.iterations)
         rollout = rollout_speed(model, args.iterations)
         training = training_speed(model, args.iterations)
         print(f"{env_id:<16}{env_only:>12,.0f}{rollout:>12,.0f}{training:>12,.0f}", flush=True)
+        model.get_env().close()  # type: ignore[union-attr]
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import glob
 import inspect
+import math
 import os
 import re
 from collections.abc import Callable
@@ -13,6 +14,7 @@ import torch as th
 import yaml
 
 from bepal_envs.core import choice_error
+from bepal_envs.registry import env_family
 from bepal_zoo.bepal.bepal import BEPAL
 
 # CLI algorithms are presets of one class: a baseline and its BEPAL twin differ only in the belief loss.
@@ -54,9 +56,20 @@ def step_schedule(value: float, until: float) -> Any:
     return schedule
 
 
+def sigmoid_schedule(center: float, width: float) -> Any:
+    """``1 / (1 + exp((f - center) / width))`` of the trained fraction f: the authors' teacher probability
+    ``1 / (1 + exp(epoch - 6000))`` of 8001 epochs is ``center=0.75, width=1/8001``."""
+
+    def schedule(progress_remaining: float) -> float:
+        z = (1.0 - progress_remaining - center) / width
+        return 0.0 if z > 50 else 1.0 / (1.0 + math.exp(z))
+
+    return schedule
+
+
 def parse_schedule(key: str, value: Any) -> Any:
     """Schedules from YAML values: a number, ``"lin_<x>"`` (x to 0), or ``{"linear": [start, end]}`` /
-    ``{"step": [value, until_fraction]}``."""
+    ``{"step": [value, until_fraction]}`` / ``{"sigmoid": [center_fraction, width]}``."""
     if isinstance(value, int | float):
         return float(value)
     if isinstance(value, str):
@@ -65,10 +78,17 @@ def parse_schedule(key: str, value: Any) -> Any:
             return linear_schedule(float(match.group(1)))
     if isinstance(value, dict) and len(value) == 1:
         ((kind, args),) = value.items()
-        builders: dict[str, Callable[..., Any]] = {"linear": linear_schedule, "step": step_schedule}
+        builders: dict[str, Callable[..., Any]] = {
+            "linear": linear_schedule,
+            "step": step_schedule,
+            "sigmoid": sigmoid_schedule,
+        }
         if kind in builders and isinstance(args, list):
             return builders[kind](*map(float, args))
-    raise ValueError(f"Bad schedule for {key}: {value!r}; use a number, 'lin_<x>', {{linear: [a, b]}} or {{step: [v, until]}}")
+    raise ValueError(
+        f"Bad schedule for {key}: {value!r}; use a number, 'lin_<x>', "
+        "{linear: [a, b]}, {step: [v, until]} or {sigmoid: [center, width]}"
+    )
 
 
 def parse_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -88,6 +108,8 @@ def read_hyperparams(algo: str, env_id: str, path: str | None = None) -> dict[st
     path = path or os.path.join(hyperparams_dir(), f"{algo}.yml")
     with open(path) as file:
         table = yaml.safe_load(file) or {}
+    if env_id not in table and env_family(env_id) in table:
+        env_id = env_family(env_id)
     if env_id not in table:
         raise ValueError(
             f"No hyperparameters for {env_id!r} in {path}; it has: {', '.join(k for k in table if k != 'defaults')}"

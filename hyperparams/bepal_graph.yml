@@ -79,3 +79,28 @@ tj-hard-add0.1:
   curriculum: null
   n_timesteps: 10000000
   n_steps: 80
+
+# Robotic Warehouse (also used for every rware-<size>-<n>ag id): the heuristic teacher acts for the first
+# teacher_steps (a sharp switch, as in the paper) while the policy imitates it; then RL goes on alone.
+rware:
+  n_timesteps: 4000000
+  n_steps: 50
+  n_envs: 32
+  batch_size: 8
+  n_epochs: 4
+  learning_rate: 1.0e-3
+  clip_range: 0.2
+  gamma: 0.99
+  gae_lambda: 0.95
+  ent_coef: 0.01
+  vf_coef: 0.01
+  max_grad_norm: 0.5
+  bptt_len: 10
+  num_threads: 1
+  policy_kwargs: {hidden_size: 64}
+  teacher_prob: 1.0
+  teacher_steps: 3000000
+  imitation_coef: 0.5
+  aux_coef: 1.0
+  vector_coef: 1.0
+  grid_coef: 0.0

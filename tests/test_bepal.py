@@ -4,6 +4,7 @@ import torch as th
 
 from bepal_envs import make_vec_env
 from bepal_zoo import BEPAL
+from bepal_zoo.bepal.bepal import teacher_kl
 from bepal_zoo.common.belief import motion_targets, vector_targets
 from bepal_zoo.common.buffers import TeamRolloutBuffer
 from bepal_zoo.common.evaluation import evaluate_team_policy
@@ -203,3 +204,59 @@ def test_model_predict_uses_the_recurrent_signature():
     actions, state = model.predict(obs, state=None, episode_start=np.ones(8, dtype=bool), deterministic=True)
     again, _ = model.predict(obs, state=state, episode_start=np.zeros(8, dtype=bool), deterministic=True)
     assert actions.shape == again.shape == (8, 5)
+
+
+def test_teacher_warm_up_acts_before_the_switch_and_never_after():
+    model = make_model(n_envs=4, teacher_prob=1.0, teacher_steps=40, imitation_coef=1.0, env_kwargs={"max_steps": 10})
+    original, asked = model.env.get_extras, []
+
+    def with_teacher(belief_grid=True, teacher=False):
+        asked.append(teacher)
+        out = original(belief_grid=belief_grid, teacher=teacher)
+        if teacher:
+            out["teacher_action"] = np.full(out["alive"].shape, 4)
+        return out
+
+    model.env.get_extras = with_teacher
+    model.learn(40)  # the warm-up: one rollout of 4 games x 10 steps
+    assert (model.rollout_buffer.actions == 4).all() and model.rollout_buffer.teacher_mask.all()
+    assert model.logger.name_to_value["train/imitation_loss"] > 0
+    asked.clear()
+    model.learn(80, reset_num_timesteps=False)
+    assert not any(asked) and model.rollout_buffer.teacher_mask is None
+    assert not (model.rollout_buffer.actions == 4).all()
+
+
+def test_teacher_kl_gradient_reaches_the_action_head_only():
+    model = make_model(n_envs=2, env_kwargs={"max_steps": 5})
+    model.learn(10)
+    data = model.rollout_buffer.samples(np.arange(2))
+    out = model.policy.evaluate_sequence(data.observations, data.init_state, data.starts, data.alive, data.actions, data.gates)
+    teacher = th.zeros_like(data.actions)
+    model.policy.zero_grad()
+    teacher_kl(out.action_log_probs, teacher, data.alive.float()).backward()
+    assert model.policy.action_net.weight.grad.abs().sum() > 0
+    assert model.policy.gate_net.weight.grad is None or model.policy.gate_net.weight.grad.abs().sum() == 0
+    assert model.policy.value_net.weight.grad is None or model.policy.value_net.weight.grad.abs().sum() == 0
+
+
+def test_teacher_actions_are_executed_with_their_log_probs():
+    model = make_model(n_envs=2, teacher_prob=1.0, learning_rate=0.0, env_kwargs={"max_steps": 5})
+    original = model.env.get_extras
+
+    def with_teacher(belief_grid=True, teacher=False):
+        out = original(belief_grid=belief_grid, teacher=teacher)
+        out["teacher_action"] = np.full(out["alive"].shape, 2)
+        return out
+
+    model.env.get_extras = with_teacher
+    model.learn(10)
+    buffer = model.rollout_buffer
+    data = buffer.samples(np.arange(2))
+    with th.no_grad():
+        out = model.policy.evaluate_sequence(
+            data.observations, data.init_state, data.starts, data.alive, data.actions, data.gates, noise=data.noise
+        )
+    # PPO's ratio starts at 1: the stored log-probs are those of the executed (teacher) actions
+    assert (buffer.actions == 2).all()
+    assert np.allclose(out.log_probs.numpy(), buffer.log_probs, atol=1e-5)

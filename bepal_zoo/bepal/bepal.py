@@ -37,6 +37,15 @@ def _constant_or_schedule(value: float | Schedule) -> Schedule:
     return value if callable(value) else FloatSchedule(float(value))
 
 
+def teacher_kl(action_log_probs: th.Tensor, teacher_actions: th.Tensor, taught: th.Tensor) -> th.Tensor:
+    """KL(teacher || pi) of a deterministic teacher, ``-log pi(teacher action)``, averaged where ``taught``.
+
+    Only the movement head's log-probabilities enter: the gate stays the policy's own.
+    """
+    nll = -action_log_probs.gather(-1, teacher_actions.unsqueeze(-1)).squeeze(-1)
+    return (nll * taught).sum() / taught.sum().clamp(min=1.0)
+
+
 class BEPAL(OnPolicyAlgorithm):
     """Belief-based predictive auxiliary learning for communicating teams (SB3 ``OnPolicyAlgorithm``).
 
@@ -60,8 +69,11 @@ class BEPAL(OnPolicyAlgorithm):
     :param grid_every: compute the grid loss on every ``grid_every``-th step only (random phase per rollout)
     :param motion_horizon: k of the k-step future displacement target
     :param imitation_coef: weight (or schedule of the remaining progress) of KL(teacher || pi)
-    :param teacher_prob: probability (or schedule) that the env's teacher acts at a step, where the env
-        provides ``teacher_action`` in its extras
+    :param teacher_prob: probability (or schedule) that the env's teacher acts in a game at a step, where the
+        env has a teacher (``teacher_action`` in its extras); the policy's log-probabilities are of the executed
+        (teacher) actions, the gate stays the policy's
+    :param teacher_steps: the teacher acts only during the first ``teacher_steps`` env steps (the warm-up),
+        then it is removed and RL goes on alone (None: ``teacher_prob`` alone decides)
     :param bootstrap_time_limits: add ``gamma * V(terminal observation)`` at time limits. Turn it off for the
         authors' ``gamma=1`` Monte-Carlo form: the episodes have a fixed length the recurrent agents can count,
         and with ``gamma=1`` bootstrapping would chain episodes into an unbounded return
@@ -98,6 +110,7 @@ class BEPAL(OnPolicyAlgorithm):
         motion_horizon: int = 5,
         imitation_coef: float | Schedule = 0.0,
         teacher_prob: float | Schedule = 0.0,
+        teacher_steps: int | None = None,
         bootstrap_time_limits: bool = True,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -134,7 +147,7 @@ class BEPAL(OnPolicyAlgorithm):
         self.normalize_advantage, self.bptt_len = normalize_advantage, bptt_len
         self.aux_coef, self.vector_coef, self.grid_coef = aux_coef, vector_coef, grid_coef
         self.grid_every, self.motion_horizon = grid_every, motion_horizon
-        self.imitation_coef, self.teacher_prob = imitation_coef, teacher_prob
+        self.imitation_coef, self.teacher_prob, self.teacher_steps = imitation_coef, teacher_prob, teacher_steps
         self.bootstrap_time_limits = bootstrap_time_limits
         self._last_state: TeamState | None = None
         self._last_agent_starts: np.ndarray | None = None
@@ -157,7 +170,10 @@ class BEPAL(OnPolicyAlgorithm):
             self.vector_target = self.env.get_attr("vector_target")[0]
         if extras is not None and self.aux_coef > 0 and self.vector_coef > 0:
             n_entities = extras["positions"].shape[1]
-            policy_kwargs.setdefault("vector_decoder", vector_target_shape(self.vector_target, n_agents, n_entities))
+            n_features = extras["entity_features"].shape[-1] if "entity_features" in extras else 0
+            policy_kwargs.setdefault(
+                "vector_decoder", vector_target_shape(self.vector_target, n_agents, n_entities, n_features)
+            )
         if extras is not None and self.aux_coef > 0 and self.grid_coef > 0:
             if "belief_grid" not in extras:
                 raise ValueError("grid_coef > 0 needs an env made with belief_grid=True (it provides the grid targets)")
@@ -213,20 +229,27 @@ class BEPAL(OnPolicyAlgorithm):
         rollout_buffer.reset(state, grid_phase=int(np.random.randint(self.grid_every)))
         callback.on_rollout_start()
         wants_grid = rollout_buffer.grid_steps & (self.policy.grid_decoder is not None)
-        extras = env.get_extras(belief_grid=bool(wants_grid[0]))
         teacher_p = self.teacher_schedule(self._current_progress_remaining)
+        if self.teacher_steps is not None and self.num_timesteps >= self.teacher_steps:
+            teacher_p = 0.0
+        wants_teacher = teacher_p > 0
+        extras = env.get_extras(belief_grid=bool(wants_grid[0]), teacher=wants_teacher)
         for step in range(n_rollout_steps):
             alive = extras["alive"]
             starts = episode_starts[:, None] | agent_starts
-            out = self.policy.act(
-                self._to_tensor(obs), state, self._to_tensor(starts, th.bool), self._to_tensor(alive, th.bool)
-            )
-            actions, gates = out.actions.cpu().numpy(), out.gates.cpu().numpy()
             teacher = None
             if "teacher_action" in extras:
-                acting = np.random.random(self.n_envs) < teacher_p
-                teacher = (extras["teacher_action"], acting)
-                actions = np.where(acting[:, None], extras["teacher_action"], actions)
+                teacher = (extras["teacher_action"], np.random.random(self.n_envs) < teacher_p)
+            out = self.policy.act(
+                self._to_tensor(obs),
+                state,
+                self._to_tensor(starts, th.bool),
+                self._to_tensor(alive, th.bool),
+                forced=None
+                if teacher is None
+                else (self._to_tensor(teacher[0], th.long), self._to_tensor(teacher[1], th.bool)),
+            )
+            actions, gates = out.actions.cpu().numpy(), out.gates.cpu().numpy()
             new_obs, rewards, dones, infos = env.step(actions)
             self.num_timesteps += env.num_envs
             callback.update_locals(locals())
@@ -249,7 +272,9 @@ class BEPAL(OnPolicyAlgorithm):
                 noise=None if out.noise is None else out.noise.cpu().numpy(),
                 teacher=teacher,
             )
-            extras = env.get_extras(belief_grid=step + 1 < n_rollout_steps and bool(wants_grid[step + 1]))
+            extras = env.get_extras(
+                belief_grid=step + 1 < n_rollout_steps and bool(wants_grid[step + 1]), teacher=wants_teacher
+            )
             obs, state, episode_starts = new_obs, out.state, dones
             agent_starts = extras.get("agent_starts", np.zeros_like(extras["alive"]))
             self._last_obs, self._last_state, self._last_episode_starts = obs, state, episode_starts
@@ -284,7 +309,13 @@ class BEPAL(OnPolicyAlgorithm):
             buffer.vector_targets = None
             return
         buffer.vector_targets = vector_targets(
-            self.vector_target, buffer.positions, buffer.episode_starts, buffer.actions, buffer.alive, self.motion_horizon
+            self.vector_target,
+            buffer.positions,
+            buffer.episode_starts,
+            buffer.actions,
+            buffer.alive,
+            self.motion_horizon,
+            buffer.entity_features,
         )
 
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
@@ -362,9 +393,7 @@ class BEPAL(OnPolicyAlgorithm):
                     log("grid_loss", grid_loss)
                 if imitation_coef > 0 and data.teacher_actions is not None and data.teacher_mask is not None:
                     taught = mask * data.teacher_mask.unsqueeze(-1).float()
-                    # KL(one-hot teacher || pi) = -log pi(teacher action)
-                    nll = -out.action_log_probs.gather(-1, data.teacher_actions.unsqueeze(-1)).squeeze(-1)
-                    imitation_loss = (nll * taught).sum() / taught.sum().clamp(min=1.0)
+                    imitation_loss = teacher_kl(out.action_log_probs, data.teacher_actions, taught)
                     loss = loss + imitation_coef * imitation_loss
                     log("imitation_loss", imitation_loss)
                 self.policy.optimizer.zero_grad()

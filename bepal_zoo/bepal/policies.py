@@ -178,15 +178,27 @@ class CommActorCriticPolicy(BasePolicy):
     # ------------------------------------------------------------------------------------------ acting
     @th.no_grad()
     def act(
-        self, obs: th.Tensor, state: TeamState, starts: th.Tensor, alive: th.Tensor, deterministic: bool = False
+        self,
+        obs: th.Tensor,
+        state: TeamState,
+        starts: th.Tensor,
+        alive: th.Tensor,
+        deterministic: bool = False,
+        forced: tuple[th.Tensor, th.Tensor] | None = None,
     ) -> StepOutput:
-        """Sample actions and gates for one step of every team (rollouts and ``predict``)."""
+        """Sample actions and gates for one step of every team (rollouts and ``predict``).
+
+        :param forced: ``(actions (B, N), games (B,))``: in those games the given actions (a teacher's) are
+            executed instead, and the log-probabilities are the policy's for them; gates are always sampled
+        """
         state = self.reset_state(state, starts)
         noise = self.sample_noise(obs.shape[0])
         features, state = self.core(obs, state, alive, noise)
         logits, gate_logits, values = self.heads(features)
         dist = Categorical(logits=logits, validate_args=False)
         actions = logits.argmax(-1) if deterministic else dist.sample()
+        if forced is not None:
+            actions = th.where(forced[1][:, None], forced[0], actions)
         log_probs = dist.log_prob(actions)
         if gate_logits is not None:
             gate_dist = Categorical(logits=gate_logits, validate_args=False)

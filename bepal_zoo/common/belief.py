@@ -7,6 +7,8 @@ Vector targets, per viewer, one row per entity (REFERENCE.md 3.1, 3.2):
   cut at the episode's last step or the buffer's last step).
 * ``"cars"`` (Traffic Junction, the TJ-branch form plus presence): every car: ``[row, col, one-hot id (N),
   action at t, in system]``.
+* ``"state"`` (Robotic Warehouse): every entity's ``[row, col]`` and the features the env gives with them
+  (``entity_features``: direction one-hot, carrying, is-request).
 
 Losses are means over the valid elements, so coefficients mean the same for any batch or team size.
 """
@@ -17,7 +19,7 @@ import numpy as np
 import torch as th
 from torch import nn
 
-VECTOR_TARGETS = ("entities", "cars")
+VECTOR_TARGETS = ("entities", "cars", "state")
 
 
 class VectorDecoder(nn.Module):
@@ -82,6 +84,7 @@ def vector_targets(
     actions: np.ndarray,
     alive: np.ndarray,
     horizon: int = 5,
+    entity_features: np.ndarray | None = None,
 ) -> np.ndarray:
     """``(T, B, E, F)`` targets shared by all viewers (see the module docstring).
 
@@ -89,6 +92,7 @@ def vector_targets(
     :param episode_starts: ``(T, B)``
     :param actions: ``(T, B, N)`` environment actions
     :param alive: ``(T, B, N)``
+    :param entity_features: ``(T, B, E, F)`` (``"state"`` only)
     """
     if kind == "entities":
         return np.concatenate([positions, motion_targets(positions, episode_starts, horizon)], axis=-1).astype(np.float32)
@@ -98,14 +102,20 @@ def vector_targets(
         return np.concatenate(
             [positions, ids, actions[..., None].astype(np.float32), alive[..., None].astype(np.float32)], axis=-1
         ).astype(np.float32)
+    if kind == "state":
+        if entity_features is None:
+            raise ValueError('The "state" vector target needs the env\'s entity_features')
+        return np.concatenate([positions, entity_features], axis=-1).astype(np.float32)
     raise ValueError(f"Unknown vector target {kind!r}; valid choices: {', '.join(VECTOR_TARGETS)}")
 
 
-def vector_target_shape(kind: str, n_agents: int, n_entities: int) -> tuple[int, int]:
+def vector_target_shape(kind: str, n_agents: int, n_entities: int, n_features: int = 0) -> tuple[int, int]:
     if kind == "entities":
         return n_entities, 4
     if kind == "cars":
         return n_agents, n_agents + 4
+    if kind == "state":
+        return n_entities, 2 + n_features
     raise ValueError(f"Unknown vector target {kind!r}; valid choices: {', '.join(VECTOR_TARGETS)}")
 
 

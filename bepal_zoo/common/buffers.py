@@ -68,6 +68,7 @@ class TeamRolloutBuffer:
         self.returns = np.zeros((T, B, N), dtype=np.float32)
         self.grid_steps = np.arange(T) % grid_every == 0
         self.positions: np.ndarray | None = None
+        self.entity_features: np.ndarray | None = None
         self.grids: np.ndarray | None = None
         self.noise: np.ndarray | None = None
         self.teacher_actions: np.ndarray | None = None
@@ -83,6 +84,7 @@ class TeamRolloutBuffer:
         """
         self.pos = 0
         self.init_state = TeamState(*(s.clone() for s in init_state))
+        self.teacher_actions = self.teacher_mask = None  # a rollout without the teacher keeps none
         self.grid_steps = (np.arange(self.n_steps) + grid_phase) % self.grid_every == 0
 
     def _lazy(self, name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
@@ -116,6 +118,8 @@ class TeamRolloutBuffer:
         T = self.n_steps
         if "positions" in extras:
             self._lazy("positions", (T, *extras["positions"].shape), np.float32)[t] = extras["positions"]
+        if "entity_features" in extras:
+            self._lazy("entity_features", (T, *extras["entity_features"].shape), np.float32)[t] = extras["entity_features"]
         if "belief_grid" in extras and self.grid_steps[t]:
             k = int(self.grid_steps[:t].sum())
             self._lazy("grids", (int(self.grid_steps.sum()), *extras["belief_grid"].shape), np.float32)[k] = extras[

@@ -101,6 +101,8 @@ class BatchedGame(ABC):
     metric_names: ClassVar[tuple[str, ...]] = ()
     #: layout of the vector belief target a learner builds from ``extras()`` (see bepal_zoo.common.belief)
     vector_target: ClassVar[str] = "entities"
+    #: whether ``extras(teacher=True)`` returns a heuristic teacher's ``teacher_action``
+    has_teacher: ClassVar[bool] = False
 
     n_agents: int
     n_actions: int
@@ -153,10 +155,11 @@ class BatchedGame(ABC):
         """``(B, N)`` bool: agents in play."""
 
     @abstractmethod
-    def extras(self, belief_grid: bool = True) -> dict[str, np.ndarray]:
+    def extras(self, belief_grid: bool = True, teacher: bool = False) -> dict[str, np.ndarray]:
         """Training-only arrays describing the current state (belief targets).
 
         :param belief_grid: include the (costly) pooled belief grid where the game keeps one
+        :param teacher: include the teacher's ``(B, N)`` ``teacher_action`` where the game has a teacher
         """
 
     @abstractmethod
@@ -170,6 +173,9 @@ class BatchedGame(ABC):
     @abstractmethod
     def render_rgb(self, index: int) -> np.ndarray:
         """``(H, W, 3)`` uint8 picture of game ``index``."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook, a no-op for in-process games
+        """Release what the game holds (worker processes); nothing for in-process games."""
 
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
         actions = np.asarray(actions)

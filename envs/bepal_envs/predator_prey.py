@@ -342,7 +342,7 @@ class PredatorPrey(BatchedGame):
     def alive(self) -> np.ndarray:
         return self._alive
 
-    def extras(self, belief_grid: bool = True) -> dict[str, np.ndarray]:
+    def extras(self, belief_grid: bool = True, teacher: bool = False) -> dict[str, np.ndarray]:
         D = self.grid_size
         entities = np.concatenate([self.predators, self.prey[:, None, :]], axis=1)
         out = {

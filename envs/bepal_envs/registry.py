@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import re
 from typing import Any, NamedTuple
 
 from bepal_envs.core import BatchedGame, build_config, choice_error
 from bepal_envs.predator_prey import PredatorPrey, PredatorPreyConfig
+from bepal_envs.subproc import SubprocGame
 from bepal_envs.traffic_junction import TrafficJunction, TrafficJunctionConfig
+from bepal_envs.warehouse import SIZES, RoboticWarehouse, WarehouseConfig
 
 
 class EnvSpec(NamedTuple):
@@ -58,19 +61,51 @@ ENV_SPECS: dict[str, EnvSpec] = {
 }
 
 
+# rware's standard maps, like its own ids "rware-<size>-<n>ag-v2" (request queue = robots, sensor range 1)
+ENV_SPECS["rware"] = EnvSpec(
+    RoboticWarehouse,
+    WarehouseConfig,
+    {"size": "tiny", "n_agents": 4, "request_queue_size": 4, "n_workers": 2},
+    "rware tiny map, 4 robots, 4 requests, sensor range 1, T=500 (the paper's setting)",
+)
+_RWARE_ID = re.compile(r"rware-(" + "|".join(SIZES) + r")-(\d+)ag")
+
+
+def _rware_spec(env_id: str) -> EnvSpec | None:
+    match = _RWARE_ID.fullmatch(env_id)
+    if not match or not 1 <= int(match.group(2)) <= 19:
+        return None
+    size, n = match.group(1), int(match.group(2))
+    return EnvSpec(
+        RoboticWarehouse,
+        WarehouseConfig,
+        {"size": size, "n_agents": n, "request_queue_size": n, "n_workers": 2},
+        f"rware {size} map, {n} robots, {n} requests, sensor range 1, T=500",
+    )
+
+
+def env_family(env_id: str) -> str:
+    """The id whose settings a parametric id shares (``rware-small-6ag`` -> ``rware``); others are their own."""
+    return "rware" if _RWARE_ID.fullmatch(env_id) else env_id
+
+
 def list_envs() -> list[str]:
-    """The registered environment ids."""
-    return list(ENV_SPECS)
+    """The registered environment ids (``rware-<size>-<n>ag`` stands for every size and 1 to 19 robots)."""
+    return [*ENV_SPECS, "rware-<size>-<n>ag"]
 
 
 def get_spec(env_id: str) -> EnvSpec:
-    if env_id not in ENV_SPECS:
-        raise choice_error("env id", env_id, ENV_SPECS)
-    return ENV_SPECS[env_id]
+    spec = ENV_SPECS.get(env_id) or _rware_spec(env_id)
+    if spec is None:
+        choices = [*ENV_SPECS, f"rware-{{{','.join(SIZES)}}}-<1..19>ag"]
+        raise choice_error("env id", env_id, choices)
+    return spec
 
 
 def make_game(env_id: str, n_envs: int, seed: int | None = None, **overrides: Any) -> BatchedGame:
     """The batched simulator of ``env_id`` with ``n_envs`` games; ``overrides`` replace config fields."""
     spec = get_spec(env_id)
     config = build_config(spec.config, spec.defaults, overrides)
+    if getattr(config, "n_workers", 1) > 1 and n_envs > 1:
+        return SubprocGame(spec.game, config, n_envs, seed)
     return spec.game(config, n_envs, seed)

@@ -305,7 +305,7 @@ class TrafficJunction(BatchedGame):
     def alive(self) -> np.ndarray:
         return self._alive
 
-    def extras(self, belief_grid: bool = True) -> dict[str, np.ndarray]:
+    def extras(self, belief_grid: bool = True, teacher: bool = False) -> dict[str, np.ndarray]:
         return {
             "alive": self._alive.copy(),
             "agent_starts": self.entered.copy(),

@@ -113,23 +113,24 @@ class TeamVecEnv:
         self.step_async(actions)
         return self.step_wait()
 
-    def get_extras(self, belief_grid: bool = True) -> dict[str, np.ndarray]:
+    def get_extras(self, belief_grid: bool = True, teacher: bool = False) -> dict[str, np.ndarray]:
         """Training-only arrays for the state the last returned observation shows.
 
         Always ``alive`` ``(B, N)`` and ``positions`` ``(B, E, 2)`` (entities normalised by ``D - 1``;
         Predator-Prey: the predators then the prey; Traffic Junction: the cars, (0, 0) when outside the
         system); ``agent_starts`` ``(B, N)`` where a slot holds a new agent (a car that just entered);
         ``belief_grid`` ``(B, N, 3, G, G)`` when the game was made with ``belief_grid=True`` (pass
-        ``belief_grid=False`` to skip it on steps that do not need it).
+        ``belief_grid=False`` to skip it on steps that do not need it); Robotic Warehouse:
+        ``entity_features`` ``(B, E, F)`` and, with ``teacher=True``, the teacher's ``teacher_action`` ``(B, N)``.
         """
-        return self.game.extras(belief_grid)
+        return self.game.extras(belief_grid, teacher)
 
     def alive(self) -> np.ndarray:
         """``(B, N)`` agents in play in the current state."""
         return self.game.alive().copy()
 
     def close(self) -> None:
-        pass
+        self.game.close()
 
     # ------------------------------------------------------------------------------------ VecEnv API
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
