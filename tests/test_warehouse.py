@@ -137,3 +137,27 @@ def test_worker_errors_reach_the_main_process():
     with pytest.raises(RuntimeError, match="worker failed"):
         game._call_one(0, "render_ansi", 5)
     game.close()
+
+
+def test_fast_step_keeps_rwares_rules():
+    """The adapter's step (with its no-conflict shortcut) and rware's own step, side by side."""
+    from rware.warehouse import RewardType, Warehouse
+
+    game = make_game("rware", 6, seed=2, n_workers=1)
+    for i, ours in enumerate(game.warehouses):
+        theirs = Warehouse(3, 8, 1, 4, 0, 1, 4, None, None, RewardType.INDIVIDUAL)
+        seed = 100 + i
+        ours.reset(seed=seed)
+        theirs.reset(seed=seed)
+        game._read_state(np.array([i]))
+        rng = np.random.default_rng(i)
+        for t in range(400):
+            # the teacher crowds robots together (conflicts), random actions cover the rest
+            actions = teacher_actions(game)[i] if t % 3 else rng.integers(0, 5, 4)
+            _, ours_reward, *_ = ours.step(actions.tolist())
+            _, theirs_reward, *_ = theirs.step(actions.tolist())
+            game._read_state(np.array([i]))
+            assert ours_reward == theirs_reward
+            state = [[(a.x, a.y, a.dir, a.carrying_shelf and a.carrying_shelf.id) for a in w.agents] for w in (ours, theirs)]
+            assert state[0] == state[1], (i, t)
+            assert [s.id for s in ours.request_queue] == [s.id for s in theirs.request_queue]

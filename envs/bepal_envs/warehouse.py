@@ -82,7 +82,116 @@ def _warehouse_class() -> type:
         def _make_obs(self, agent: Any) -> None:
             return None
 
+        def step(self, actions: list[int]) -> tuple[None, list[float], bool, bool, dict]:
+            return _step(self, actions)
+
     return _BatchedObsWarehouse
+
+
+def _step(self: Any, actions: list[int]) -> tuple[None, list[float], bool, bool, dict]:
+    """rware 2.0.0's ``Warehouse.step`` (msg_bits=0, no time limit), with one shortcut.
+
+    rware resolves moves with a networkx graph of every robot's (cell -> requested cell) edge. When no
+    robot requests another robot's cell or the cell another robot requests, every component of that graph
+    is a single robot and rware commits them all; the shortcut concludes the same without the graph (the
+    tests step both versions side by side). Otherwise the graph code below is rware's, unchanged.
+    """
+    import networkx as nx
+    from rware.warehouse import _LAYER_AGENTS, _LAYER_SHELFS, Action, RewardType
+
+    agents = self.agents
+    for agent, action in zip(agents, actions, strict=True):
+        agent.req_action = Action(action)
+    starts, targets = [], []
+    for agent in agents:
+        start = agent.x, agent.y
+        target = agent.req_location(self.grid_size)
+        if (
+            agent.carrying_shelf
+            and start != target
+            and self.grid[_LAYER_SHELFS, target[1], target[0]]
+            and not (
+                self.grid[_LAYER_AGENTS, target[1], target[0]]
+                and agents[self.grid[_LAYER_AGENTS, target[1], target[0]] - 1].carrying_shelf
+            )
+        ):
+            # a loaded robot cannot move into a standing shelf: rware cancels the move
+            agent.req_action = Action.NOOP
+            target = start
+        starts.append(start)
+        targets.append(target)
+    cells = set(starts)
+    moving = [(s, t) for s, t in zip(starts, targets, strict=True) if s != t]
+    wanted = [t for _, t in moving]
+    if all(t not in cells for t in wanted) and len(set(wanted)) == len(wanted):
+        failed_agents: set = set()
+    else:
+        commited_agents = set()
+        G = nx.DiGraph()
+        for start, target in zip(starts, targets, strict=True):
+            G.add_edge(start, target)
+        for comp in [G.subgraph(c).copy() for c in nx.weakly_connected_components(G)]:
+            try:
+                cycle = nx.algorithms.find_cycle(comp)
+                if len(cycle) == 2:
+                    continue
+                for edge in cycle:
+                    agent_id = self.grid[_LAYER_AGENTS, edge[0][1], edge[0][0]]
+                    if agent_id > 0:
+                        commited_agents.add(agent_id)
+            except nx.NetworkXNoCycle:
+                for x, y in nx.algorithms.dag_longest_path(comp):
+                    agent_id = self.grid[_LAYER_AGENTS, y, x]
+                    if agent_id:
+                        commited_agents.add(agent_id)
+        failed_agents = set(agents) - {agents[id_ - 1] for id_ in commited_agents}
+    for agent in failed_agents:
+        agent.req_action = Action.NOOP
+
+    rewards = np.zeros(self.n_agents)
+    for agent in agents:
+        agent.prev_x, agent.prev_y = agent.x, agent.y
+        if agent.req_action == Action.FORWARD:
+            agent.x, agent.y = agent.req_location(self.grid_size)
+            if agent.carrying_shelf:
+                agent.carrying_shelf.x, agent.carrying_shelf.y = agent.x, agent.y
+        elif agent.req_action in [Action.LEFT, Action.RIGHT]:
+            agent.dir = agent.req_direction()
+        elif agent.req_action == Action.TOGGLE_LOAD and not agent.carrying_shelf:
+            shelf_id = self.grid[_LAYER_SHELFS, agent.y, agent.x]
+            if shelf_id:
+                agent.carrying_shelf = self.shelfs[shelf_id - 1]
+        elif agent.req_action == Action.TOGGLE_LOAD and agent.carrying_shelf:
+            if not self._is_highway(agent.x, agent.y):
+                agent.carrying_shelf = None
+                if agent.has_delivered and self.reward_type == RewardType.TWO_STAGE:
+                    rewards[agent.id - 1] += 0.5
+                agent.has_delivered = False
+    self._recalc_grid()
+
+    shelf_delivered = False
+    for y, x in self.goals:
+        shelf_id = self.grid[_LAYER_SHELFS, x, y]
+        if not shelf_id:
+            continue
+        shelf = self.shelfs[shelf_id - 1]
+        if shelf not in self.request_queue:
+            continue
+        shelf_delivered = True
+        candidates = [s for s in self.shelfs if s not in self.request_queue]
+        new_request = self.np_random.choice(candidates)
+        self.request_queue[self.request_queue.index(shelf)] = new_request
+        if self.reward_type == RewardType.GLOBAL:
+            rewards += 1
+        elif self.reward_type == RewardType.INDIVIDUAL:
+            rewards[self.grid[_LAYER_AGENTS, x, y] - 1] += 1
+        elif self.reward_type == RewardType.TWO_STAGE:
+            agent_id = self.grid[_LAYER_AGENTS, x, y]
+            self.agents[agent_id - 1].has_delivered = True
+            rewards[agent_id - 1] += 0.5
+    self._cur_inactive_steps = 0 if shelf_delivered else self._cur_inactive_steps + 1
+    self._cur_steps += 1
+    return None, list(rewards), False, False, {}
 
 
 class RoboticWarehouse(BatchedGame):
