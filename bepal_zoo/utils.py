@@ -92,6 +92,8 @@ def parse_schedule(key: str, value: Any) -> Any:
 
 
 def parse_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+    if not isinstance(policy_kwargs, dict):
+        raise ValueError(f"policy_kwargs must be a mapping such as {{hidden_size: 128, gate: false}}, got {policy_kwargs!r}")
     kwargs = dict(policy_kwargs)
     if "optimizer_class" in kwargs:
         name = kwargs["optimizer_class"]

@@ -89,19 +89,34 @@ def _warehouse_class() -> type:
 
 
 def _step(self: Any, actions: list[int]) -> tuple[None, list[float], bool, bool, dict]:
-    """rware 2.0.0's ``Warehouse.step`` (msg_bits=0, no time limit), with one shortcut.
+    """rware 2.0.0's ``Warehouse.step`` (msg_bits=0, no time limit), with one shortcut in :func:`_failed_moves`."""
+    from rware.warehouse import Action
+
+    for agent, action in zip(self.agents, actions, strict=True):
+        agent.req_action = Action(action)
+    for agent in _failed_moves(self):
+        agent.req_action = Action.NOOP
+    rewards = np.zeros(self.n_agents)
+    _apply_actions(self, rewards)
+    self._recalc_grid()
+    shelf_delivered = _deliver(self, rewards)
+    self._cur_inactive_steps = 0 if shelf_delivered else self._cur_inactive_steps + 1
+    self._cur_steps += 1
+    return None, list(rewards), False, False, {}
+
+
+def _failed_moves(self: Any) -> set:
+    """The robots whose FORWARD rware's collision rules refuse.
 
     rware resolves moves with a networkx graph of every robot's (cell -> requested cell) edge. When no
     robot requests another robot's cell or the cell another robot requests, every component of that graph
-    is a single robot and rware commits them all; the shortcut concludes the same without the graph (the
-    tests step both versions side by side). Otherwise the graph code below is rware's, unchanged.
+    is a single robot and rware commits them all; the shortcut concludes the same without the graph (a test
+    steps both versions side by side). Otherwise the graph code below is rware's, unchanged.
     """
     import networkx as nx
-    from rware.warehouse import _LAYER_AGENTS, _LAYER_SHELFS, Action, RewardType
+    from rware.warehouse import _LAYER_AGENTS, _LAYER_SHELFS, Action
 
-    agents = self.agents
-    for agent, action in zip(agents, actions, strict=True):
-        agent.req_action = Action(action)
+    agents, grid = self.agents, self.grid
     starts, targets = [], []
     for agent in agents:
         start = agent.x, agent.y
@@ -109,47 +124,44 @@ def _step(self: Any, actions: list[int]) -> tuple[None, list[float], bool, bool,
         if (
             agent.carrying_shelf
             and start != target
-            and self.grid[_LAYER_SHELFS, target[1], target[0]]
+            and grid[_LAYER_SHELFS, target[1], target[0]]
             and not (
-                self.grid[_LAYER_AGENTS, target[1], target[0]]
-                and agents[self.grid[_LAYER_AGENTS, target[1], target[0]] - 1].carrying_shelf
+                grid[_LAYER_AGENTS, target[1], target[0]]
+                and agents[grid[_LAYER_AGENTS, target[1], target[0]] - 1].carrying_shelf
             )
         ):
-            # a loaded robot cannot move into a standing shelf: rware cancels the move
-            agent.req_action = Action.NOOP
+            agent.req_action = Action.NOOP  # a loaded robot cannot move into a standing shelf
             target = start
         starts.append(start)
         targets.append(target)
-    cells = set(starts)
-    moving = [(s, t) for s, t in zip(starts, targets, strict=True) if s != t]
-    wanted = [t for _, t in moving]
-    if all(t not in cells for t in wanted) and len(set(wanted)) == len(wanted):
-        failed_agents: set = set()
-    else:
-        commited_agents = set()
-        G = nx.DiGraph()
-        for start, target in zip(starts, targets, strict=True):
-            G.add_edge(start, target)
-        for comp in [G.subgraph(c).copy() for c in nx.weakly_connected_components(G)]:
-            try:
-                cycle = nx.algorithms.find_cycle(comp)
-                if len(cycle) == 2:
-                    continue
-                for edge in cycle:
-                    agent_id = self.grid[_LAYER_AGENTS, edge[0][1], edge[0][0]]
-                    if agent_id > 0:
-                        commited_agents.add(agent_id)
-            except nx.NetworkXNoCycle:
-                for x, y in nx.algorithms.dag_longest_path(comp):
-                    agent_id = self.grid[_LAYER_AGENTS, y, x]
-                    if agent_id:
-                        commited_agents.add(agent_id)
-        failed_agents = set(agents) - {agents[id_ - 1] for id_ in commited_agents}
-    for agent in failed_agents:
-        agent.req_action = Action.NOOP
+    wanted = [t for s, t in zip(starts, targets, strict=True) if s != t]
+    if not set(wanted) & set(starts) and len(set(wanted)) == len(wanted):
+        return set()
+    committed = set()
+    G = nx.DiGraph()
+    for start, target in zip(starts, targets, strict=True):
+        G.add_edge(start, target)
+    for comp in [G.subgraph(c).copy() for c in nx.weakly_connected_components(G)]:
+        try:
+            cycle = nx.algorithms.find_cycle(comp)
+            if len(cycle) == 2:
+                continue
+            for edge in cycle:
+                agent_id = grid[_LAYER_AGENTS, edge[0][1], edge[0][0]]
+                if agent_id > 0:
+                    committed.add(agent_id)
+        except nx.NetworkXNoCycle:
+            for x, y in nx.algorithms.dag_longest_path(comp):
+                agent_id = grid[_LAYER_AGENTS, y, x]
+                if agent_id:
+                    committed.add(agent_id)
+    return set(agents) - {agents[id_ - 1] for id_ in committed}
 
-    rewards = np.zeros(self.n_agents)
-    for agent in agents:
+
+def _apply_actions(self: Any, rewards: np.ndarray) -> None:
+    from rware.warehouse import _LAYER_SHELFS, Action, RewardType
+
+    for agent in self.agents:
         agent.prev_x, agent.prev_y = agent.x, agent.y
         if agent.req_action == Action.FORWARD:
             agent.x, agent.y = agent.req_location(self.grid_size)
@@ -167,31 +179,30 @@ def _step(self: Any, actions: list[int]) -> tuple[None, list[float], bool, bool,
                 if agent.has_delivered and self.reward_type == RewardType.TWO_STAGE:
                     rewards[agent.id - 1] += 0.5
                 agent.has_delivered = False
-    self._recalc_grid()
 
-    shelf_delivered = False
-    for y, x in self.goals:
+
+def _deliver(self: Any, rewards: np.ndarray) -> bool:
+    """Requested shelves on goals: reward and replace the requests (rware's rules). Whether one was delivered."""
+    from rware.warehouse import _LAYER_AGENTS, _LAYER_SHELFS, RewardType
+
+    delivered = False
+    for y, x in self.goals:  # rware's naming: goals are (x, y) and the grid is indexed [layer, y, x]
         shelf_id = self.grid[_LAYER_SHELFS, x, y]
-        if not shelf_id:
+        if not shelf_id or self.shelfs[shelf_id - 1] not in self.request_queue:
             continue
         shelf = self.shelfs[shelf_id - 1]
-        if shelf not in self.request_queue:
-            continue
-        shelf_delivered = True
+        delivered = True
         candidates = [s for s in self.shelfs if s not in self.request_queue]
-        new_request = self.np_random.choice(candidates)
-        self.request_queue[self.request_queue.index(shelf)] = new_request
+        self.request_queue[self.request_queue.index(shelf)] = self.np_random.choice(candidates)
+        agent_id = self.grid[_LAYER_AGENTS, x, y]
         if self.reward_type == RewardType.GLOBAL:
             rewards += 1
         elif self.reward_type == RewardType.INDIVIDUAL:
-            rewards[self.grid[_LAYER_AGENTS, x, y] - 1] += 1
+            rewards[agent_id - 1] += 1
         elif self.reward_type == RewardType.TWO_STAGE:
-            agent_id = self.grid[_LAYER_AGENTS, x, y]
             self.agents[agent_id - 1].has_delivered = True
             rewards[agent_id - 1] += 0.5
-    self._cur_inactive_steps = 0 if shelf_delivered else self._cur_inactive_steps + 1
-    self._cur_steps += 1
-    return None, list(rewards), False, False, {}
+    return delivered
 
 
 class RoboticWarehouse(BatchedGame):
