@@ -26,6 +26,9 @@ def test_learning_curve_reads_runs_and_writes_a_picture(tmp_path):
     out = tmp_path / "curve.png"
     main(["-f", str(tmp_path), "--algos", "bepal", "--env", "pp", "--key", "success", "-o", str(out)])
     assert out.stat().st_size > 1000
+    marked = tmp_path / "marked.png"
+    main(["-f", str(tmp_path), "--algos", "bepal", "--env", "pp", "--key", "success", "--mark", "150", "teacher", "-o", str(marked)])
+    assert marked.stat().st_size != out.stat().st_size  # the line and its label are drawn
 
 
 def test_summary_table(tmp_path):

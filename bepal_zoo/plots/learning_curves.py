@@ -1,6 +1,8 @@
 """Learning curves of zoo runs: evaluation (or training) metric against env-steps, each seed and their mean.
 
     python -m bepal_zoo.plots.learning_curves -f logs --algos bepal tarmac --env pp --key steps_to_capture -o pp.png
+    python -m bepal_zoo.plots.learning_curves --algos bepal tarmac --env rware --key deliveries_per_agent \
+        --mark 3000000 "teacher removed" -o rware.png
 
 Reads ``evaluations.npz`` of every ``<log_folder>/<algo>/<env>_<N>/`` run (``--source train`` reads
 ``progress.csv`` and its ``rollout/ep_<key>_mean`` column instead).
@@ -33,7 +35,13 @@ def read_curve(folder: str, key: str, source: str = "eval") -> tuple[np.ndarray,
     return np.array([float(r["time/total_timesteps"]) for r in rows]), np.array([float(r[column]) for r in rows])
 
 
-def plot(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], key: str, title: str, output: str) -> None:
+def plot(
+    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]],
+    key: str,
+    title: str,
+    output: str,
+    marks: list[tuple[float, str]] | None = None,
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -46,6 +54,9 @@ def plot(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], key: str, title
         length = min(len(t) for t, _ in runs)  # the mean over the steps every seed has reached
         mean = np.stack([v[:length] for _, v in runs]).mean(0)
         ax.plot(runs[0][0][:length], mean, color=color, linewidth=2, label=f"{label} (mean of {len(runs)} seeds)")
+    for steps, label in marks or []:  # e.g. where a teacher warm-up ends
+        ax.axvline(steps, color="gray", linestyle="--", linewidth=1)
+        ax.annotate(label, (steps, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points")
     ax.set_xlabel("env steps")
     ax.set_ylabel(key)
     ax.set_title(title)
@@ -64,6 +75,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--key", default="r", help="r (team return), l, or an env metric such as success")
     parser.add_argument("--source", choices=["eval", "train"], default="eval")
     parser.add_argument("-o", "--output", default="learning_curve.png")
+    parser.add_argument("--mark", nargs=2, action="append", metavar=("STEPS", "LABEL"), default=[], help="a vertical line")
     args = parser.parse_args(argv)
     curves = {}
     for algo in args.algos:
@@ -71,7 +83,7 @@ def main(argv: list[str] | None = None) -> None:
         if not folders:
             raise FileNotFoundError(f"No runs of {algo} on {args.env} under {args.log_folder}")
         curves[algo] = [read_curve(folder, args.key, args.source) for folder in folders]
-    plot(curves, args.key, args.env, args.output)
+    plot(curves, args.key, args.env, args.output, [(float(steps), label) for steps, label in args.mark])
     print(f"Saved {args.output}")
 
 

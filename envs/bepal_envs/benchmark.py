@@ -17,7 +17,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from bepal_envs import get_spec, list_envs, make_env, make_vec_env
+from bepal_envs import ENV_SPECS, get_spec, list_envs, make_env, make_vec_env
 from bepal_envs.predator_prey import PredatorPrey
 
 
@@ -43,6 +43,7 @@ def batched_speed(env_id: str, n_envs: int, steps: int, seed: int = 0, repeats: 
                 for key, value in infos[i]["episode"].items():
                     stats[key].append(value)
         best = min(best, time.perf_counter() - start)
+    venv.close()
     return steps * n_envs / best, {key: float(np.mean(values)) for key, values in stats.items()}
 
 
@@ -63,11 +64,13 @@ def single_loop_speed(env_id: str, steps: int, seed: int = 0) -> float:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--envs", nargs="+", default=list_envs(), choices=list_envs(), metavar="ID")
+    parser.add_argument("--envs", nargs="+", default=list(ENV_SPECS), metavar="ID", help=", ".join(list_envs()))
     parser.add_argument("--n-envs", type=int, default=256, help="games per batch")
     parser.add_argument("--steps", type=int, default=400, help="batched steps to time")
     parser.add_argument("--single-steps", type=int, default=2000, help="steps of the single-game loop")
     args = parser.parse_args(argv)
+    for env_id in args.envs:
+        get_spec(env_id)  # fails early, naming the valid ids
     print(f"{'env':<16}{'batched env-steps/s':>21}{'single env-steps/s':>20}  random policy (means over episodes)")
     for env_id in args.envs:
         batched, stats = batched_speed(env_id, args.n_envs, args.steps)
