@@ -11,15 +11,24 @@ from __future__ import annotations
 import argparse
 import sys
 
-from bepal_envs import list_envs
+from bepal_envs import get_spec, list_envs
 from bepal_zoo.exp_manager import ExperimentManager
 from bepal_zoo.utils import ALGOS, parse_key_values
+
+
+def env_id(value: str) -> str:
+    """An argparse type: a registered id (or a parametric one such as ``rware-small-6ag``)."""
+    try:
+        get_spec(value)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
-    parser.add_argument("--env", required=True, choices=list_envs(), metavar="ENV", help=f"one of {', '.join(list_envs())}")
+    parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
     parser.add_argument("-n", "--n-timesteps", type=int, default=-1, help="override the YAML n_timesteps")
     parser.add_argument("-f", "--log-folder", default="logs", help="root of the run folders")
     parser.add_argument("--seed", type=int, default=None, help="random seed (same seed -> same run)")

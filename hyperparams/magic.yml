@@ -76,8 +76,8 @@ tj-hard-add0.1:
 rware:
   n_timesteps: 4000000
   n_steps: 50
-  n_envs: 32
-  batch_size: 8
+  n_envs: 64
+  batch_size: 16
   n_epochs: 4
   learning_rate: 1.0e-3
   clip_range: 0.2

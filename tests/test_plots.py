@@ -27,7 +27,23 @@ def test_learning_curve_reads_runs_and_writes_a_picture(tmp_path):
     main(["-f", str(tmp_path), "--algos", "bepal", "--env", "pp", "--key", "success", "-o", str(out)])
     assert out.stat().st_size > 1000
     marked = tmp_path / "marked.png"
-    main(["-f", str(tmp_path), "--algos", "bepal", "--env", "pp", "--key", "success", "--mark", "150", "teacher", "-o", str(marked)])
+    main(
+        [
+            "-f",
+            str(tmp_path),
+            "--algos",
+            "bepal",
+            "--env",
+            "pp",
+            "--key",
+            "success",
+            "--mark",
+            "150",
+            "teacher",
+            "-o",
+            str(marked),
+        ]
+    )
     assert marked.stat().st_size != out.stat().st_size  # the line and its label are drawn
 
 

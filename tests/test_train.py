@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import yaml
 
-from bepal_envs import list_envs
+from bepal_envs import ENV_SPECS
 from bepal_zoo import BEPAL
 from bepal_zoo.train import train
 from bepal_zoo.utils import ALGOS, hyperparams_dir, parse_schedule, read_hyperparams, split_hyperparams
@@ -46,11 +46,13 @@ def test_baseline_preset_has_no_belief_loss(tmp_path):
 
 
 @pytest.mark.parametrize("algo", list(ALGOS))
-def test_every_algo_has_hyperparams_for_every_pp_and_tj_id(algo):
+def test_every_algo_has_hyperparams_for_every_env_id(algo):
     table = yaml.safe_load(open(os.path.join(hyperparams_dir(), f"{algo}.yml")))
-    for env_id in list_envs():
+    for env_id in ENV_SPECS:
         zoo, kwargs = split_hyperparams(algo, dict(table[env_id]))
         assert zoo["n_timesteps"] > 0 and (kwargs["aux_coef"] > 0) == ALGOS[algo]["aux"]
+    # the parametric warehouse ids share the rware settings
+    assert read_hyperparams(algo, "rware-small-6ag") == table["rware"]
 
 
 def test_bad_names_list_the_valid_ones(tmp_path):
@@ -61,6 +63,8 @@ def test_bad_names_list_the_valid_ones(tmp_path):
         read_hyperparams("tarmc", "pp")
     with pytest.raises(SystemExit):
         train(["--algo", "bepal", "--env", "pp-movin"])
+    with pytest.raises(SystemExit):
+        train(["--algo", "bepal", "--env", "rware-huge-4ag"])
     with pytest.raises(ValueError, match="aux_coef must be > 0"):
         split_hyperparams("bepal", {"aux_coef": 0})
 
@@ -126,3 +130,16 @@ def test_run_folders_are_reserved_atomically(tmp_path):
     assert first.endswith("pp_1") and second.endswith("pp_2")  # reserved at once, before anything is written
     os.makedirs(tmp_path / "pp_3")  # a folder another process just created
     assert reserve_run_folder(str(tmp_path), "pp").endswith("pp_4")
+
+
+def test_rware_trains_end_to_end_with_the_teacher_warm_up(tmp_path):
+    folder = run(
+        tmp_path,
+        *("env_kwargs:{max_steps: 20}", "n_steps:10", "batch_size:4", "teacher_steps:160"),  # more --hyperparams
+        *("-n", "320", "--eval-freq", "160", "--eval-episodes", "2", "--progress"),
+        env="rware-tiny-2ag",
+    )
+    evaluations = np.load(os.path.join(folder, "evaluations.npz"))
+    assert evaluations["deliveries_per_agent"].shape == (2, 2)
+    model = BEPAL.load(os.path.join(folder, "rware-tiny-2ag.zip"))
+    assert model.teacher_steps == 160 and model.imitation_coef == 0.5
