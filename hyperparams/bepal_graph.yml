@@ -55,7 +55,8 @@ tj-easy: &tj
   max_grad_norm: 0.5
   bptt_len: 10
   num_threads: 1
-  policy_kwargs: {hidden_size: 128}
+  # always talk, as IC3Net/MAGIC (and BEPAL's master) fix the gate in TJ; a learned gate lost 1 seed of 3
+  policy_kwargs: {hidden_size: 128, gate: false}
   aux_coef: 1.0
   vector_coef: 1.0
   grid_coef: 0.0

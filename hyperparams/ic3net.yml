@@ -49,7 +49,8 @@ tj-easy: &tj
   max_grad_norm: 0.5
   bptt_len: 10
   num_threads: 1
-  policy_kwargs: {hidden_size: 128}
+  # always talk, as IC3Net/MAGIC (and BEPAL's master) fix the gate in TJ; a learned gate lost 1 seed of 3
+  policy_kwargs: {hidden_size: 128, gate: false}
   # IC3Net's curriculum: add_rate from 0.1 to 0.3 over the first half (evaluation always at 0.3)
   curriculum: {add_rate: [0.1, 0.3, 0.5]}
 
