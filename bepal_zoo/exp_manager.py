@@ -39,6 +39,12 @@ class ExperimentManager:
         self.args, self.argv = args, argv
         self.algo, self.env_id = args.algo, args.env
         hyperparams = read_hyperparams(self.algo, self.env_id, args.conf_file)
+        if getattr(args, "trial_id", None) is not None:  # retrain a stored trial's settings
+            from bepal_zoo.tuning import trial_hyperparams
+
+            if not args.storage or not args.study_name:
+                raise ValueError("--trial-id needs --storage and --study-name")
+            hyperparams.update(trial_hyperparams(args.storage, args.study_name, args.trial_id))
         hyperparams.update(args.hyperparams or {})
         self.hyperparams = hyperparams
         self.zoo, self.model_kwargs = split_hyperparams(self.algo, hyperparams)
@@ -46,18 +52,30 @@ class ExperimentManager:
         self.n_timesteps = args.n_timesteps if args.n_timesteps > 0 else int(self.zoo.get("n_timesteps", 1_000_000))
         self.env_kwargs = dict(self.zoo.get("env_kwargs", {}))
         self.seed = args.seed
-        log_path = os.path.join(args.log_folder, self.algo)
-        self.save_path = reserve_run_folder(log_path, self.env_id)
-        self.params_path = os.path.join(self.save_path, self.env_id)
+        self._save_path: str | None = None
+
+    @property
+    def save_path(self) -> str:
+        """The run folder, reserved on first use (tuning trials make none)."""
+        if self._save_path is None:
+            self._save_path = reserve_run_folder(os.path.join(self.args.log_folder, self.algo), self.env_id)
+        return self._save_path
+
+    @property
+    def params_path(self) -> str:
+        return os.path.join(self.save_path, self.env_id)
 
     def create_envs(self, n_envs: int, eval_env: bool = False) -> Any:
         seed = None if self.seed is None else self.seed + (10_000 if eval_env else 0)
         return make_vec_env(self.env_id, n_envs, seed=seed, **self.env_kwargs)
 
-    def setup_experiment(self) -> BEPAL:
+    def setup_threads(self) -> None:
         num_threads = self.args.num_threads or self.zoo.get("num_threads")
         if num_threads:
             th.set_num_threads(int(num_threads))
+
+    def setup_experiment(self) -> BEPAL:
+        self.setup_threads()
         env = self.create_envs(self.n_envs)
         if self.args.trained_agent:
             if not os.path.isfile(self.args.trained_agent):
@@ -82,7 +100,8 @@ class ExperimentManager:
         model.set_logger(Logger(self.save_path, formats))
         return model
 
-    def callbacks(self) -> list[BaseCallback]:
+    def callbacks(self, evaluation: bool = True) -> list[BaseCallback]:
+        """Curriculum, and unless ``evaluation`` is off (tuning trials), checkpoints and evaluation."""
         callbacks: list[BaseCallback] = []
         if self.zoo.get("curriculum"):
             schedule = {name: tuple(map(float, spec)) for name, spec in self.zoo["curriculum"].items()}
@@ -90,6 +109,8 @@ class ExperimentManager:
                 if len(spec) != 3:
                     raise ValueError(f"curriculum {name}: expected [start, end, fraction], got {list(spec)}")
             callbacks.append(CurriculumCallback(schedule))  # type: ignore[arg-type]
+        if not evaluation:
+            return callbacks
         if self.args.save_freq > 0:
             callbacks.append(
                 CheckpointCallback(

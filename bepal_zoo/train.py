@@ -4,15 +4,19 @@ python -m bepal_zoo.train --algo bepal --env pp-moving
 python -m bepal_zoo.train --algo tarmac --env tj-easy -n 500000 --seed 1 --eval-freq 50000 --progress
 python -m bepal_zoo.train --algo bepal --env pp --hyperparams n_envs:32 aux_coef:2.0
 python -m bepal_zoo.train --algo bepal --env pp --trained-agent logs/bepal/pp_1/pp.zip   # continue
+python -m bepal_zoo.train --algo bepal --env pp -optimize --n-trials 50 -n 500000 --storage sqlite:///pp.db
+python -m bepal_zoo.train --algo bepal --env pp --storage sqlite:///pp.db --study-name bepal_pp --trial-id 7
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from bepal_envs import get_spec, list_envs
 from bepal_zoo.exp_manager import ExperimentManager
+from bepal_zoo.tuning import PRUNERS, SAMPLERS, Tuner
 from bepal_zoo.utils import ALGOS, parse_key_values
 
 
@@ -44,6 +48,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--num-threads", type=int, default=0, help="torch threads (0: YAML value or torch default)")
     parser.add_argument("--progress", action="store_true", help="show a progress bar")
     parser.add_argument("--verbose", type=int, default=1, choices=[0, 1, 2])
+    tuning = parser.add_argument_group("hyperparameter tuning (Optuna)")
+    tuning.add_argument("-optimize", "--optimize-hyperparameters", action="store_true", help="run an Optuna study")
+    tuning.add_argument("--n-trials", type=int, default=50, help="trials this process runs")
+    tuning.add_argument("--n-jobs", type=int, default=1, help="trials run in parallel threads")
+    tuning.add_argument("--sampler", default="tpe", choices=list(SAMPLERS))
+    tuning.add_argument("--pruner", default="median", choices=list(PRUNERS))
+    tuning.add_argument("--n-startup-trials", type=int, default=5, help="random trials before the sampler models")
+    tuning.add_argument("--n-evaluations", type=int, default=10, help="evaluations (pruning points) per trial")
+    tuning.add_argument("--storage", default=None, help="sqlite:///f.db, postgresql://..., or a journal file path")
+    tuning.add_argument("--study-name", default=None, help="study name (default <algo>_<env>)")
+    tuning.add_argument("--trial-id", type=int, default=None, help="train with the settings of this stored trial")
     return parser
 
 
@@ -53,6 +68,10 @@ def train(argv: list[str] | None = None) -> str:
     args = build_parser().parse_args(argv)
     args.hyperparams = parse_key_values(args.hyperparams)
     manager = ExperimentManager(args, argv)
+    if args.optimize_hyperparameters:
+        manager.setup_threads()
+        Tuner(manager).optimize()
+        return os.path.join(args.log_folder, args.algo)
     model = manager.setup_experiment()
     manager.save_config()
     manager.learn(model)

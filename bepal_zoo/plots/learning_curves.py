@@ -54,9 +54,9 @@ def plot(
         length = min(len(t) for t, _ in runs)  # the mean over the steps every seed has reached
         mean = np.stack([v[:length] for _, v in runs]).mean(0)
         ax.plot(runs[0][0][:length], mean, color=color, linewidth=2, label=f"{label} (mean of {len(runs)} seeds)")
-    for steps, label in marks or []:  # e.g. where a teacher warm-up ends
-        ax.axvline(steps, color="gray", linestyle="--", linewidth=1)
-        ax.annotate(label, (steps, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points")
+    for position, label in marks or []:  # e.g. where a teacher warm-up ends
+        ax.axvline(position, color="gray", linestyle="--", linewidth=1)
+        ax.annotate(label, (position, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points")
     ax.set_xlabel("env steps")
     ax.set_ylabel(key)
     ax.set_title(title)

@@ -99,6 +99,8 @@ class BatchedGame(ABC):
     noop_action: ClassVar[int] = 0
     #: names of the per-episode metrics reported in ``info["episode"]``
     metric_names: ClassVar[tuple[str, ...]] = ()
+    #: the metric that scores a team (tuning, summaries) and whether higher is better
+    score: ClassVar[tuple[str, bool]] = ("r", True)
     #: layout of the vector belief target a learner builds from ``extras()`` (see bepal_zoo.common.belief)
     vector_target: ClassVar[str] = "entities"
     #: whether ``extras(teacher=True)`` returns a heuristic teacher's ``teacher_action``

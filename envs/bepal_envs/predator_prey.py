@@ -138,6 +138,7 @@ class PredatorPrey(BatchedGame):
     agent_name = "predator"
     noop_action = STAY
     metric_names = ("success", "steps_to_capture")
+    score = ("steps_to_capture", False)
     config: PredatorPreyConfig
 
     def __init__(self, config: PredatorPreyConfig, n_envs: int, seed: int | None = None) -> None:

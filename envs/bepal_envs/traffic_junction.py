@@ -191,6 +191,7 @@ class TrafficJunction(BatchedGame):
     agent_name = "car"
     noop_action = BRAKE
     metric_names = ("success", "collisions")
+    score = ("success", True)
     vector_target = "cars"
     config: TrafficJunctionConfig
 

@@ -211,6 +211,7 @@ class RoboticWarehouse(BatchedGame):
     agent_name: ClassVar[str] = "robot"
     noop_action: ClassVar[int] = NOOP
     metric_names: ClassVar[tuple[str, ...]] = ("deliveries", "deliveries_per_agent")
+    score: ClassVar[tuple[str, bool]] = ("deliveries_per_agent", True)
     vector_target: ClassVar[str] = "state"
     has_teacher: ClassVar[bool] = True
     config: WarehouseConfig

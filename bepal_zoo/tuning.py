@@ -1,0 +1,241 @@
+"""Hyperparameter tuning with Optuna, as ``python -m bepal_zoo.train ... -optimize`` (rl-baselines3-zoo style).
+
+Each trial trains a fresh model with sampled settings (``bepal_zoo/hyperparams_opt.py``) for ``-n`` env
+steps and is scored by the env's metric (``steps_to_capture`` minimised on Predator-Prey, ``success`` and
+``deliveries_per_agent`` maximised), evaluated ``--n-evaluations`` times; the pruner stops poor trials at
+those evaluations. A trial that diverges (NaN) or crashes is recorded as failed and the study goes on.
+
+Storage: ``--storage sqlite:///study.db`` or ``postgresql://user@host/db`` (any SQLAlchemy URL) or a journal
+file (``--storage study.log``, Optuna's JournalFileBackend; safe for processes sharing a file system).
+Workers on several machines that share a storage and ``--study-name`` cooperate: each trial runs once.
+Outputs in ``<log_folder>/<algo>/``: ``report_<env>_<study>.csv`` (every trial), ``<study>_history.png``
+and ``<study>_importance.png``; the best trial is printed as a block for ``hyperparams/<algo>.yml``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import random
+import time
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import optuna
+import yaml
+from optuna.pruners import BasePruner, MedianPruner, NopPruner, SuccessiveHalvingPruner
+from optuna.samplers import BaseSampler, CmaEsSampler, RandomSampler, TPESampler
+from optuna.storages import BaseStorage, JournalStorage, RDBStorage
+from optuna.storages.journal import JournalFileBackend
+
+from bepal_envs.core import choice_error
+from bepal_zoo.bepal.bepal import BEPAL
+from bepal_zoo.common.callbacks import TeamEvalCallback
+from bepal_zoo.hyperparams_opt import convert_params, sample_params
+
+SAMPLERS = ("tpe", "random", "cmaes")
+PRUNERS = ("median", "halving", "none")
+
+
+def make_sampler(name: str, n_startup_trials: int, seed: int | None) -> BaseSampler:
+    if name == "tpe":
+        return TPESampler(n_startup_trials=n_startup_trials, seed=seed, multivariate=True)
+    if name == "random":
+        return RandomSampler(seed=seed)
+    if name == "cmaes":
+        return CmaEsSampler(n_startup_trials=n_startup_trials, seed=seed)
+    raise choice_error("sampler", name, SAMPLERS)
+
+
+def make_pruner(name: str, n_startup_trials: int, n_evaluations: int) -> BasePruner:
+    if name == "median":
+        return MedianPruner(n_startup_trials=n_startup_trials, n_warmup_steps=n_evaluations // 3)
+    if name == "halving":
+        return SuccessiveHalvingPruner(min_resource=1, reduction_factor=4, min_early_stopping_rate=0)
+    if name == "none":
+        return NopPruner()
+    raise choice_error("pruner", name, PRUNERS)
+
+
+def make_storage(url: str | None) -> BaseStorage | None:
+    """An SQLAlchemy URL (SQLite, PostgreSQL, ...) or a journal file path; None: in memory, with a warning."""
+    if not url:
+        warnings.warn("No --storage: the study lives in memory and is lost when this process ends", stacklevel=2)
+        return None
+    if "://" in url:
+        return _rdb_storage(url)
+    return JournalStorage(JournalFileBackend(url))
+
+
+def _rdb_storage(url: str, attempts: int = 5) -> RDBStorage:
+    """RDBStorage, retried: workers starting together race to create the schema (a unique violation)."""
+    from sqlalchemy.exc import SQLAlchemyError
+
+    for attempt in range(attempts):
+        try:
+            return RDBStorage(url, heartbeat_interval=60, grace_period=120)
+        except SQLAlchemyError:
+            if attempt == attempts - 1:
+                raise
+            time.sleep(0.5 + random.random() * (attempt + 1))
+    raise AssertionError("unreachable")
+
+
+class TrialEvalCallback(TeamEvalCallback):
+    """Evaluates like :class:`TeamEvalCallback`, reports the score to the trial and stops pruned trials."""
+
+    def __init__(self, eval_env: Any, trial: optuna.Trial, score: tuple[str, bool], **kwargs: Any) -> None:
+        super().__init__(eval_env, **kwargs)
+        self.trial, (self.metric, self.higher_is_better) = trial, score
+        self.n_reports, self.is_pruned, self.last_score = 0, False, math.nan
+
+    def _on_step(self) -> bool:
+        before = len(self.history["timesteps"])
+        super()._on_step()
+        if len(self.history["timesteps"]) == before:
+            return True
+        self.last_score = float(np.mean(self.history[self.metric][-1]))
+        if not math.isfinite(self.last_score):
+            raise FloatingPointError(f"{self.metric} is {self.last_score}: the trial diverged")
+        self.n_reports += 1
+        self.trial.report(self.last_score, self.n_reports)
+        if self.trial.should_prune():
+            self.is_pruned = True
+            return False
+        return True
+
+
+class Tuner:
+    """Runs the trials of one study for an :class:`~bepal_zoo.exp_manager.ExperimentManager`'s algo and env."""
+
+    def __init__(self, manager: Any) -> None:
+        self.manager, self.args = manager, manager.args
+        self.score: tuple[str, bool] = manager.create_envs(1).get_attr("score")[0]
+        self.study_name = self.args.study_name or f"{manager.algo}_{manager.env_id}"
+
+    def create_study(self) -> optuna.Study:
+        args = self.args
+        return optuna.create_study(
+            study_name=self.study_name,
+            storage=make_storage(args.storage),
+            sampler=make_sampler(args.sampler, args.n_startup_trials, self.manager.seed),
+            pruner=make_pruner(args.pruner, args.n_startup_trials, args.n_evaluations),
+            direction="maximize" if self.score[1] else "minimize",
+            load_if_exists=True,
+        )
+
+    def objective(self, trial: optuna.Trial) -> float:
+        manager = self.manager
+        raw = sample_params(trial, manager.algo, manager.env_id)
+        kwargs = {**manager.model_kwargs, **convert_params(raw, manager.model_kwargs.get("policy_kwargs"))}
+        # the YAML form (optimizer names, not classes), ready for hyperparams/<algo>.yml
+        trial.set_user_attr("hyperparams", yaml.safe_dump(convert_params(raw, manager.hyperparams.get("policy_kwargs"))))
+        model = BEPAL(manager.zoo["policy"], manager.create_envs(manager.n_envs), seed=manager.seed, **kwargs)
+        n_evaluations = max(self.args.n_evaluations, 1)
+        callback = TrialEvalCallback(
+            manager.create_envs(min(self.args.eval_episodes, 64), eval_env=True),
+            trial,
+            self.score,
+            eval_freq=max(manager.n_timesteps // n_evaluations, 1),
+            n_eval_episodes=self.args.eval_episodes,
+            verbose=0,
+        )
+        try:
+            model.learn(manager.n_timesteps, callback=[*manager.callbacks(evaluation=False), callback])
+        finally:
+            model.get_env().close()  # type: ignore[union-attr]
+            callback.eval_env.close()
+        if callback.is_pruned:
+            raise optuna.TrialPruned()
+        if callback.n_reports == 0:
+            callback.evaluate()
+            callback.last_score = float(np.mean(callback.history[self.score[0]][-1]))
+        if not math.isfinite(callback.last_score):
+            raise FloatingPointError(f"{self.score[0]} is {callback.last_score}: the trial diverged")
+        return callback.last_score
+
+    def optimize(self) -> optuna.Study:
+        study = self.create_study()
+        study.optimize(
+            self.objective,
+            n_trials=self.args.n_trials,
+            n_jobs=self.args.n_jobs,
+            catch=(FloatingPointError, ValueError, RuntimeError),
+            gc_after_trial=True,
+        )
+        self.report(study)
+        return study
+
+    # ------------------------------------------------------------------------------------------ reports
+    def report(self, study: optuna.Study) -> None:
+        folder = os.path.join(self.args.log_folder, self.manager.algo)
+        os.makedirs(folder, exist_ok=True)
+        path = os.path.join(folder, f"report_{self.manager.env_id}_{self.study_name}.csv")
+        write_report(study, path)
+        print(f"Trials: {len(study.trials)} ({path})")
+        completed = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+        if not completed:
+            print("No trial completed")
+            return
+        best = study.best_trial
+        print(f"Best trial: #{best.number}, {self.score[0]} = {best.value:.4g}")
+        print(best_trial_yaml(self.manager.env_id, best))
+        save_plots(study, os.path.join(folder, self.study_name))
+
+
+def write_report(study: optuna.Study, path: str) -> None:
+    """Every trial: number, state, value, raw parameters, duration (no pandas needed)."""
+    names = sorted({name for trial in study.trials for name in trial.params})
+    with open(path, "w", newline="") as file:
+        writer = csv.writer(file)
+        writer.writerow(["number", "state", "value", *names, "duration_s"])
+        for trial in study.trials:
+            duration = trial.duration.total_seconds() if trial.duration else ""
+            writer.writerow([trial.number, trial.state.name, trial.value, *(trial.params.get(n, "") for n in names), duration])
+
+
+def best_trial_yaml(env_id: str, trial: optuna.trial.FrozenTrial) -> str:
+    """The trial's converted settings as a block to paste into ``hyperparams/<algo>.yml``."""
+    settings = yaml.safe_load(trial.user_attrs.get("hyperparams", "{}")) or convert_params(trial.params)
+    return yaml.safe_dump({env_id: settings}, sort_keys=True)
+
+
+def trial_hyperparams(storage: str, study_name: str, trial_id: int) -> dict[str, Any]:
+    """The converted settings of trial ``trial_id`` of a stored study (``--trial-id``)."""
+    study = optuna.load_study(study_name=study_name, storage=make_storage(storage) or storage)
+    matches = [t for t in study.trials if t.number == trial_id]
+    if not matches:
+        raise ValueError(f"Study {study_name!r} has no trial {trial_id}; it has 0..{len(study.trials) - 1}")
+    trial = matches[0]
+    return yaml.safe_load(trial.user_attrs.get("hyperparams", "{}")) or convert_params(trial.params)
+
+
+def save_plots(study: optuna.Study, prefix: str) -> list[str]:
+    """Optimisation history and parameter importances as PNG files (matplotlib backend of Optuna)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from optuna.visualization import matplotlib as optuna_plots
+
+    written = []
+    with warnings.catch_warnings():  # Optuna marks its matplotlib plots experimental
+        warnings.simplefilter("ignore")
+        plots: dict[str, Callable[[optuna.Study], Any]] = {"history": optuna_plots.plot_optimization_history}
+        if len({tuple(sorted(t.params.items())) for t in study.trials if t.value is not None}) > 1:
+            plots["importance"] = optuna_plots.plot_param_importances
+        for name, plot in plots.items():
+            try:
+                axes = plot(study)
+            except (ValueError, RuntimeError) as error:  # e.g. importances of a single distinct trial
+                print(f"No {name} plot: {error}")
+                continue
+            path = f"{prefix}_{name}.png"
+            figure: Any = axes.figure
+            figure.savefig(path, dpi=110, bbox_inches="tight")
+            plt.close(figure)
+            written.append(path)
+    return written
