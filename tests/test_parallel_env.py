@@ -2,15 +2,18 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-from bepal_envs import list_envs, make_env
+from bepal_envs import ENV_SPECS, make_env
 
 
-@pytest.mark.parametrize("env_id", list_envs())
+@pytest.mark.parametrize("env_id", list(ENV_SPECS))
 def test_parallel_api(env_id):
     parallel_api_test(make_env(env_id), num_cycles=100)
 
 
-@pytest.mark.parametrize("env_id, overrides", [("pp-moving", {}), ("tj-hard", {}), ("pp", {"obs_encoding": "ic3net"})])
+@pytest.mark.parametrize(
+    "env_id, overrides",
+    [("pp-moving", {}), ("tj-hard", {}), ("pp", {"obs_encoding": "ic3net"}), ("rware", {"max_steps": 30})],
+)
 def test_parallel_seed(env_id, overrides):
     parallel_seed_test(lambda: make_env(env_id, **overrides), num_cycles=50)
 
