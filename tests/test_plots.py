@@ -52,4 +52,8 @@ def test_summary_table(tmp_path):
     with open(tmp_path / "tarmac" / "pp_1" / "progress.csv", "w") as file:
         file.write("time/time_elapsed,time/total_timesteps\n60,100\n120,300\n")
     (row,) = summary_rows(str(tmp_path), ["tarmac"], "pp", "r", lower_is_better=False)
-    assert row == ["tarmac", "pp_1", "300", "2.0", "3.000", "3.000"]
+    assert row == ["tarmac", "pp_1", "?", "300", "2.0", "3.000", "3.000", "3.000"]
+    fake_run(tmp_path / "tarmac" / "pp_2", 5)  # two runs: a mean row; steps_to_capture: lower is better
+    (tmp_path / "tarmac" / "pp_2" / "progress.csv").write_text((tmp_path / "tarmac" / "pp_1" / "progress.csv").read_text())
+    rows = summary_rows(str(tmp_path), ["tarmac"], "pp", "r", lower_is_better=True)
+    assert rows[-1][:2] == ["tarmac", "mean"] and rows[-1][5] == "4.000" and rows[1][7] == "5.000"
