@@ -274,8 +274,7 @@ class RoboticWarehouse(BatchedGame):
         for i, warehouse in enumerate(self.warehouses):
             _, reward, _, _, _ = warehouse.step(actions[i])
             rewards[i] = reward
-        # a delivery is the +1 (individual) or +0.5 (two-stage) the deliverer gets when the shelf reaches a goal
-        self.deliveries += self._delivered_by()
+        self.deliveries += self._delivered_by()  # counted from the state: the same for every reward type
         self._read_state(np.arange(self.n_envs))
         self.t += 1
         return rewards, np.zeros(self.n_envs, dtype=bool)
