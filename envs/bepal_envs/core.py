@@ -39,15 +39,15 @@ def check_choice(kind: str, value: Any, choices: tuple[Any, ...]) -> None:
 def gather_windows(padded: np.ndarray, rows: np.ndarray, cols: np.ndarray, vision: int) -> np.ndarray:
     """Cut the ``(2v+1)^2`` window around every agent out of per-game padded grids.
 
-    :param padded: ``(B, D + 2v, D + 2v, C)`` grids, padded by ``vision`` on each side
+    :param padded: ``(B, H + 2v, W + 2v, C)`` grids, padded by ``vision`` on each side
     :param rows: ``(B, N)`` agent rows in unpadded coordinates (same for ``cols``)
     :return: ``(B, N, (2v+1)^2, C)``, window cells in row-major order
     """
-    n_games, side, _, channels = padded.shape
+    n_games, height, width, channels = padded.shape
     size = 2 * vision + 1
-    offsets = (np.arange(size)[:, None] * side + np.arange(size)[None, :]).ravel()
+    offsets = (np.arange(size)[:, None] * width + np.arange(size)[None, :]).ravel()
     # top-left corner of the window in padded coordinates is (row, col); np.take on flat cells is ~6x faster
-    corner = (np.arange(n_games)[:, None] * side + rows) * side + cols
+    corner = (np.arange(n_games)[:, None] * height + rows) * width + cols
     return np.take(padded.reshape(-1, channels), corner[..., None] + offsets, axis=0)
 
 

@@ -62,12 +62,6 @@ ENV_SPECS: dict[str, EnvSpec] = {
 
 
 # rware's standard maps, like its own ids "rware-<size>-<n>ag-v2" (request queue = robots, sensor range 1)
-ENV_SPECS["rware"] = EnvSpec(
-    RoboticWarehouse,
-    WarehouseConfig,
-    {"size": "tiny", "n_agents": 4, "request_queue_size": 4, "n_workers": 2},
-    "rware tiny map, 4 robots, 4 requests, sensor range 1, T=500 (the paper's setting)",
-)
 _RWARE_ID = re.compile(r"rware-(" + "|".join(SIZES) + r")-(\d+)ag")
 
 
@@ -82,6 +76,11 @@ def _rware_spec(env_id: str) -> EnvSpec | None:
         {"size": size, "n_agents": n, "request_queue_size": n, "n_workers": 2},
         f"rware {size} map, {n} robots, {n} requests, sensor range 1, T=500",
     )
+
+
+ENV_SPECS["rware"] = _rware_spec("rware-tiny-4ag")._replace(  # type: ignore[union-attr]
+    description="rware tiny map, 4 robots, 4 requests, sensor range 1, T=500 (the paper's setting)"
+)
 
 
 def env_family(env_id: str) -> str:

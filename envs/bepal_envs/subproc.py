@@ -82,7 +82,7 @@ class SubprocGame(BatchedGame):
     def _worker_seeds(self, seed: int | None) -> list[Any]:
         if seed is None:
             return [None] * len(self.sizes)
-        return [np.random.SeedSequence(seed).spawn(len(self.sizes))[i] for i in range(len(self.sizes))]
+        return list(np.random.SeedSequence(seed).spawn(len(self.sizes)))
 
     # ------------------------------------------------------------------------------------------ calls
     def _receive(self, remote: Connection) -> Any:

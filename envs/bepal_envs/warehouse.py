@@ -321,11 +321,7 @@ class RoboticWarehouse(BatchedGame):
         inner[games, rows.ravel(), cols.ravel(), 1 + self.agent_dir.ravel()] = 1.0
         inner[..., 5] = self.shelf_grid
         inner[..., 6] = self.requested_grid
-        # gather_windows wants square grids: pad the short side (never inside a window)
-        side = max(H, W) + 2 * r
-        square = np.zeros((B, side, side, 7), dtype=np.float32)
-        square[:, : H + 2 * r, : W + 2 * r] = cells
-        windows = gather_windows(square, rows, cols, r).reshape(B, N, -1)
+        windows = gather_windows(cells, rows, cols, r).reshape(B, N, -1)
         xy = np.stack([cols, rows], -1).astype(np.float32)
         if self.config.normalised_coordinates:
             xy /= np.array([W - 1, H - 1], dtype=np.float32)
@@ -478,11 +474,12 @@ def teacher_actions(game: RoboticWarehouse) -> np.ndarray:
     # robots returning a delivered shelf get distinct empty shelf cells (all chasing one jams a corner)
     returning = game.carrying & ~game.carried_requested
     slots = np.argwhere(~game.highways)  # (S, 2)
+    slot_cells = np.broadcast_to(slots, (B, *slots.shape))
     empty = ~game.shelf_grid[:, slots[:, 0], slots[:, 1]]  # (B, S)
-    slot = _pair_greedily(game.agent_pos, np.broadcast_to(slots, (B, *slots.shape)), returning[..., None] & empty[:, None])
+    slot = _pair_greedily(game.agent_pos, slot_cells, returning[..., None] & empty[:, None])
 
     targets = np.zeros((B, N, H, W), dtype=bool)
-    for pick, where in ((game.request_pos, choice), (np.broadcast_to(slots, (B, *slots.shape)), slot)):
+    for pick, where in ((game.request_pos, choice), (slot_cells, slot)):
         b_idx, j_idx = np.nonzero(where >= 0)
         cells = pick[b_idx, where[b_idx, j_idx]]
         targets[b_idx, j_idx, cells[:, 0], cells[:, 1]] = True
