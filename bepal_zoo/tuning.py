@@ -31,6 +31,7 @@ from optuna.samplers import BaseSampler, CmaEsSampler, RandomSampler, TPESampler
 from optuna.storages import BaseStorage, JournalStorage, RDBStorage
 from optuna.storages.journal import JournalFileBackend
 
+from bepal_envs import get_spec
 from bepal_envs.core import choice_error
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.callbacks import TeamEvalCallback
@@ -92,20 +93,19 @@ class TrialEvalCallback(TeamEvalCallback):
         self.trial, (self.metric, self.higher_is_better) = trial, score
         self.n_reports, self.is_pruned, self.last_score = 0, False, math.nan
 
-    def _on_step(self) -> bool:
-        before = len(self.history["timesteps"])
-        super()._on_step()
-        if len(self.history["timesteps"]) == before:
-            return True
-        self.last_score = float(np.mean(self.history[self.metric][-1]))
+    def evaluate(self) -> dict[str, np.ndarray]:
+        results = super().evaluate()
+        self.last_score = float(results[self.metric].mean())
         if not math.isfinite(self.last_score):
             raise FloatingPointError(f"{self.metric} is {self.last_score}: the trial diverged")
         self.n_reports += 1
         self.trial.report(self.last_score, self.n_reports)
-        if self.trial.should_prune():
-            self.is_pruned = True
-            return False
-        return True
+        self.is_pruned = self.trial.should_prune()
+        return results
+
+    def _on_step(self) -> bool:
+        super()._on_step()
+        return not self.is_pruned
 
 
 class Tuner:
@@ -113,7 +113,7 @@ class Tuner:
 
     def __init__(self, manager: Any) -> None:
         self.manager, self.args = manager, manager.args
-        self.score: tuple[str, bool] = manager.create_envs(1).get_attr("score")[0]
+        self.score: tuple[str, bool] = get_spec(manager.env_id).game.score
         self.study_name = self.args.study_name or f"{manager.algo}_{manager.env_id}"
 
     def create_study(self) -> optuna.Study:
@@ -150,11 +150,8 @@ class Tuner:
             callback.eval_env.close()
         if callback.is_pruned:
             raise optuna.TrialPruned()
-        if callback.n_reports == 0:
+        if callback.n_reports == 0:  # training ended before the first evaluation point
             callback.evaluate()
-            callback.last_score = float(np.mean(callback.history[self.score[0]][-1]))
-        if not math.isfinite(callback.last_score):
-            raise FloatingPointError(f"{self.score[0]} is {callback.last_score}: the trial diverged")
         return callback.last_score
 
     def optimize(self) -> optuna.Study:
