@@ -6,7 +6,8 @@
 
 Full training is ``BEPAL.learn`` (rollout + update) with TarMAC and every belief decoder the env supports
 (vector, and the grid on Predator-Prey, its loss on every ``--grid-every``-th step), one update per
-rollout by default (the authors' REINFORCE form; ``--n-epochs 4`` times PPO with 4 minibatches). Hidden size: 64 on
+rollout by default (the authors' REINFORCE form; ``--n-epochs 4`` times PPO with 4 minibatches, or minibatches
+of ``--batch-size`` games). Hidden size: 64 on
 Predator-Prey and Robotic Warehouse, 128 on Traffic Junction unless ``--hidden-size`` is given. ``--teacher``
 lets the env's teacher act in every game and adds the imitation loss (the warm-up phase of Robotic Warehouse).
 """
@@ -36,6 +37,7 @@ def make_model(
     seed: int = 0,
     n_steps: int | None = None,
     teacher: bool = False,
+    batch_size: int | None = None,
 ) -> BEPAL:
     game = get_spec(env_id).game
     is_pp = game is PredatorPrey
@@ -55,7 +57,7 @@ def make_model(
         grid_coef=1.0 if is_pp else 0.0,
         grid_every=grid_every,
         n_epochs=n_epochs,
-        batch_size=None if n_epochs == 1 else max(n_envs // 4, 1),
+        batch_size=None if n_epochs == 1 else batch_size or max(n_envs // 4, 1),
         clip_range=None if n_epochs == 1 else 0.2,
         policy_kwargs={"hidden_size": hidden, "comm": comm},
         seed=seed,
@@ -101,6 +103,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--grid-every", type=int, default=8, help="grid belief loss on every k-th step")
     parser.add_argument("--comm", default="tarmac", choices=["tarmac", "magic", "ic3net", "commnet", "none"])
     parser.add_argument("--n-epochs", type=int, default=1, help="1: one update per rollout (A2C form); >1: PPO, 4 minibatches")
+    parser.add_argument("--batch-size", type=int, default=None, help="games per PPO minibatch (default: a quarter)")
     parser.add_argument("--iterations", type=int, default=3, help="rollout/update iterations to time")
     parser.add_argument("--n-steps", type=int, default=None, help="steps per rollout (default: the episode length)")
     parser.add_argument("--teacher", action="store_true", help="the env's teacher acts and is imitated (warm-up)")
@@ -123,6 +126,7 @@ def main(argv: list[str] | None = None) -> None:
             args.n_epochs,
             n_steps=args.n_steps,
             teacher=args.teacher,
+            batch_size=args.batch_size,
         )
         env_only = env_speed(model, model.n_steps * args.iterations)
         rollout = rollout_speed(model, args.iterations)

@@ -65,6 +65,12 @@ class ExperimentManager:
     def params_path(self) -> str:
         return os.path.join(self.save_path, self.env_id)
 
+    @property
+    def n_eval_envs(self) -> int:
+        """Games of the evaluation env: ``--n-eval-envs``, else the YAML's ``n_eval_envs`` (engines like GRF
+        hold ~50 MB per game), else one game per episode up to 64."""
+        return self.args.n_eval_envs or self.zoo.get("n_eval_envs") or min(self.args.eval_episodes, 64)
+
     def create_envs(self, n_envs: int, eval_env: bool = False) -> Any:
         seed = None if self.seed is None else self.seed + (10_000 if eval_env else 0)
         return make_vec_env(self.env_id, n_envs, seed=seed, **self.env_kwargs)
@@ -118,10 +124,9 @@ class ExperimentManager:
                 )
             )
         if self.args.eval_freq > 0:
-            n_eval_envs = min(self.args.eval_episodes, 64)
             callbacks.append(
                 TeamEvalCallback(
-                    self.create_envs(n_eval_envs, eval_env=True),
+                    self.create_envs(self.n_eval_envs, eval_env=True),
                     eval_freq=self.args.eval_freq,
                     n_eval_episodes=self.args.eval_episodes,
                     log_path=self.save_path,

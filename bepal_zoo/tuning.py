@@ -136,7 +136,7 @@ class Tuner:
         model = BEPAL(manager.zoo["policy"], manager.create_envs(manager.n_envs), seed=manager.seed, **kwargs)
         n_evaluations = max(self.args.n_evaluations, 1)
         callback = TrialEvalCallback(
-            manager.create_envs(min(self.args.eval_episodes, 64), eval_env=True),
+            manager.create_envs(manager.n_eval_envs, eval_env=True),
             trial,
             self.score,
             eval_freq=max(manager.n_timesteps // n_evaluations, 1),

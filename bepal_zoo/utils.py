@@ -30,7 +30,7 @@ ALGOS: dict[str, dict[str, Any]] = {
 OPTIMIZERS: dict[str, type[th.optim.Optimizer]] = {"adam": th.optim.Adam, "rmsprop": th.optim.RMSprop, "sgd": th.optim.SGD}
 
 # Keys the experiment manager consumes itself; every other key goes to BEPAL(...).
-ZOO_KEYS = ("n_timesteps", "n_envs", "env_kwargs", "policy", "num_threads", "curriculum")
+ZOO_KEYS = ("n_timesteps", "n_envs", "n_eval_envs", "env_kwargs", "policy", "num_threads", "curriculum")
 ALGO_KEYS = tuple(
     p for p in inspect.signature(BEPAL.__init__).parameters if p not in ("self", "policy", "env", "_init_setup_model")
 )

@@ -93,3 +93,23 @@ rware:
   teacher_prob: 1.0
   teacher_steps: 3000000
   imitation_coef: 0.5
+
+# Google Research Football academy 3 vs 1 with keeper: the engine steps ~250 games/s per core, so 16 games
+# in 2 worker processes; minibatches of 8 games keep the update under 15% of the rollout time.
+grf-3v1:
+  n_timesteps: 2000000
+  n_steps: 80
+  n_envs: 16
+  n_eval_envs: 16
+  batch_size: 8
+  n_epochs: 4
+  learning_rate: 1.0e-3
+  clip_range: 0.2
+  gamma: 0.99
+  gae_lambda: 0.95
+  ent_coef: 0.01
+  vf_coef: 0.01
+  max_grad_norm: 0.5
+  bptt_len: 10
+  num_threads: 1
+  policy_kwargs: {hidden_size: 64}

@@ -6,6 +6,7 @@ import re
 from typing import Any, NamedTuple
 
 from bepal_envs.core import BatchedGame, build_config, choice_error
+from bepal_envs.football import Football, FootballConfig
 from bepal_envs.predator_prey import PredatorPrey, PredatorPreyConfig
 from bepal_envs.subproc import SubprocGame
 from bepal_envs.traffic_junction import TrafficJunction, TrafficJunctionConfig
@@ -80,6 +81,14 @@ def _rware_spec(env_id: str) -> EnvSpec | None:
 
 ENV_SPECS["rware"] = _rware_spec("rware-tiny-4ag")._replace(  # type: ignore[union-attr]
     description="rware tiny map, 4 robots, 4 requests, sensor range 1, T=500 (the paper's setting)"
+)
+
+
+ENV_SPECS["grf-3v1"] = EnvSpec(
+    Football,
+    FootballConfig,
+    {"scenario": "academy_3_vs_1_with_keeper", "n_workers": 2},
+    "Google Research Football academy 3 vs 1 with keeper, 3 attackers, vision radius 0.5, T=80",
 )
 
 
