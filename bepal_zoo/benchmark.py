@@ -3,6 +3,7 @@
     python -m bepal_zoo.benchmark                                  # pp-obstacles and tj-hard
     python -m bepal_zoo.benchmark --envs pp-moving --n-envs 128 --num-threads 1
     python -m bepal_zoo.benchmark --envs rware --n-envs 64 --n-steps 50 --teacher   # the warm-up phase
+    python -m bepal_zoo.benchmark --envs grf-3v1 --n-envs 16 --n-epochs 4 --batch-size 8 --num-threads 1 --repeats 3
 
 Full training is ``BEPAL.learn`` (rollout + update) with TarMAC and every belief decoder the env supports
 (vector, and the grid on Predator-Prey, its loss on every ``--grid-every``-th step), one update per
@@ -10,6 +11,9 @@ rollout by default (the authors' REINFORCE form; ``--n-epochs 4`` times PPO with
 of ``--batch-size`` games). Hidden size: 64 on
 Predator-Prey and Robotic Warehouse, 128 on Traffic Junction unless ``--hidden-size`` is given. ``--teacher``
 lets the env's teacher act in every game and adds the imitation loss (the warm-up phase of Robotic Warehouse).
+``--repeats R`` measures the three R times, interleaved, and prints the medians and training / env only (for
+engine-bound envs like GRF, how close training comes to what the engine alone can do; timings on a shared
+machine drift, and interleaving spreads the drift over all three).
 """
 
 from __future__ import annotations
@@ -107,6 +111,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--iterations", type=int, default=3, help="rollout/update iterations to time")
     parser.add_argument("--n-steps", type=int, default=None, help="steps per rollout (default: the episode length)")
     parser.add_argument("--teacher", action="store_true", help="the env's teacher acts and is imitated (warm-up)")
+    parser.add_argument("--repeats", type=int, default=1, help="interleaved measurements; medians are printed")
     args = parser.parse_args(argv)
     for env_id in args.envs:
         get_spec(env_id)  # fails early, naming the valid ids
@@ -115,7 +120,7 @@ def main(argv: list[str] | None = None) -> None:
         f"B={args.n_envs} threads={args.num_threads} comm={args.comm} grid_every={args.grid_every} "
         f"n_epochs={args.n_epochs} teacher={args.teacher}"
     )
-    print(f"{'env':<16}{'env only':>12}{'rollout':>12}{'training':>12}   (env-steps/s)")
+    print(f"{'env':<16}{'env only':>12}{'rollout':>12}{'training':>12}{'train/env':>11}   (env-steps/s)")
     for env_id in args.envs:
         model = make_model(
             env_id,
@@ -128,10 +133,18 @@ def main(argv: list[str] | None = None) -> None:
             teacher=args.teacher,
             batch_size=args.batch_size,
         )
-        env_only = env_speed(model, model.n_steps * args.iterations)
-        rollout = rollout_speed(model, args.iterations)
-        training = training_speed(model, args.iterations)
-        print(f"{env_id:<16}{env_only:>12,.0f}{rollout:>12,.0f}{training:>12,.0f}", flush=True)
+        runs = []
+        for _ in range(max(args.repeats, 1)):
+            runs.append(
+                (
+                    env_speed(model, model.n_steps * args.iterations),
+                    rollout_speed(model, args.iterations),
+                    training_speed(model, args.iterations),
+                )
+            )
+        env_only, rollout, training = np.median(np.array(runs), axis=0)
+        ratio = np.median([run[2] / run[0] for run in runs])
+        print(f"{env_id:<16}{env_only:>12,.0f}{rollout:>12,.0f}{training:>12,.0f}{ratio:>11.2f}", flush=True)
         model.get_env().close()  # type: ignore[union-attr]
 
 

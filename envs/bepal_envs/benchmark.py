@@ -2,6 +2,7 @@
 
     python -m bepal_envs.benchmark                       # every id, B=256
     python -m bepal_envs.benchmark --envs pp-moving tj-hard --n-envs 256 --steps 400
+    python -m bepal_envs.benchmark --envs grf-3v1 --n-envs 16 --steps 100 --single-steps 400
 
 For each id it prints env-steps/s (one env-step = one game advanced by one step) of the batched
 TeamVecEnv with random actions, including observations and belief targets (``get_extras`` every step,
@@ -18,7 +19,11 @@ from collections import defaultdict
 import numpy as np
 
 from bepal_envs import ENV_SPECS, get_spec, list_envs, make_env, make_vec_env
+from bepal_envs.football import Football
 from bepal_envs.predator_prey import PredatorPrey
+
+# every id but GRF by default: each GRF game is a full engine (~50 MB, ~250 steps/s), time it with --n-envs 16
+DEFAULT_ENVS = [env_id for env_id, spec in ENV_SPECS.items() if spec.game is not Football]
 
 
 def belief_overrides(env_id: str) -> dict:
@@ -64,7 +69,7 @@ def single_loop_speed(env_id: str, steps: int, seed: int = 0) -> float:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--envs", nargs="+", default=list(ENV_SPECS), metavar="ID", help=", ".join(list_envs()))
+    parser.add_argument("--envs", nargs="+", default=DEFAULT_ENVS, metavar="ID", help=", ".join(list_envs()))
     parser.add_argument("--n-envs", type=int, default=256, help="games per batch")
     parser.add_argument("--steps", type=int, default=400, help="batched steps to time")
     parser.add_argument("--single-steps", type=int, default=2000, help="steps of the single-game loop")

@@ -181,16 +181,19 @@ def local_observations(state: MatchState, agent_players: np.ndarray, vision_radi
     ball_relative = state.ball[:, None, :2] - me  # (B, N, 2)
     ball_seen = (np.linalg.norm(ball_relative, axis=-1) <= vision_radius)[..., None].astype(np.float32)
     owner = np.eye(3, dtype=np.float32)[state.owned_team + 1]  # none, left, right
-    ball_view = np.concatenate(
-        [
-            np.ones_like(ball_seen),
-            ball_relative,
-            np.broadcast_to(state.ball[:, None, 2:], (B, N, 1)),
-            np.broadcast_to(state.ball_dir[:, None] * np.float32(MOTION_SCALE), (B, N, 3)),
-            np.broadcast_to(owner[:, None], (B, N, 3)),
-        ],
-        axis=-1,
-    ) * ball_seen
+    ball_view = (
+        np.concatenate(
+            [
+                np.ones_like(ball_seen),
+                ball_relative,
+                np.broadcast_to(state.ball[:, None, 2:], (B, N, 1)),
+                np.broadcast_to(state.ball_dir[:, None] * np.float32(MOTION_SCALE), (B, N, 3)),
+                np.broadcast_to(owner[:, None], (B, N, 3)),
+            ],
+            axis=-1,
+        )
+        * ball_seen
+    )
     return np.concatenate([*own, player_view.reshape(B, N, -1), ball_view], axis=-1).astype(np.float32)
 
 
@@ -260,14 +263,17 @@ class Football(BatchedGame):
         self.reset()
         duration = self.cores[0].observation()["steps_left"]
         if config.max_steps >= duration:
-            raise ValueError(f"max_steps must be below the scenario's game duration ({duration} steps), got {config.max_steps}")
+            raise ValueError(f"max_steps must be below the scenario's game duration ({duration}), got {config.max_steps}")
 
     # ------------------------------------------------------------------------------------------ rules
     def _reset_games(self, idx: np.ndarray) -> None:
         seeds = self.rng.integers(2**31 - 1, size=len(idx))
         for i, seed in zip(idx, seeds, strict=True):
             core = self.cores[i]
-            core._config["game_engine_random_seed"] = int(seed)  # read by the scenario at each reset
+            # read by the scenario at each reset; gfootball otherwise draws the side processed first once,
+            # from an unseeded first seed, and keeps it
+            core._config["game_engine_random_seed"] = int(seed)
+            core._config["reverse_team_processing"] = bool(seed % 2)
             core.reset()
             raw = core.observation()
             controlled = list(raw["left_agent_controlled_player"])
