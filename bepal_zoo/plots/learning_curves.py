@@ -14,6 +14,7 @@ import argparse
 import csv
 import glob
 import os
+import sys
 
 import numpy as np
 
@@ -23,11 +24,25 @@ def run_folders(log_folder: str, algo: str, env_id: str) -> list[str]:
     return sorted(p for p in glob.glob(pattern) if os.path.isdir(p))
 
 
+def eval_runs(log_folder: str, algo: str, env_id: str, key: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``read_curve`` of every run of ``algo`` on ``env_id`` that has evaluated (others: a warning on stderr)."""
+    curves = []
+    for folder in run_folders(log_folder, algo, env_id):
+        if os.path.isfile(os.path.join(folder, "evaluations.npz")):
+            curves.append(read_curve(folder, key))
+        else:
+            print(f"Skipping {folder}: no evaluations.npz (a run without --eval-freq, or not evaluated yet)", file=sys.stderr)
+    return curves
+
+
 def read_curve(folder: str, key: str, source: str = "eval") -> tuple[np.ndarray, np.ndarray]:
     """(timesteps, per-evaluation mean of ``key``) of one run; ``key`` "r" is the team return."""
     if source == "eval":
         data = np.load(os.path.join(folder, "evaluations.npz"))
         name = {"r": "results", "l": "ep_lengths"}.get(key, key)
+        if name not in data:
+            keys = ["r", "l", *(k for k in data.files if k not in ("timesteps", "results", "ep_lengths"))]
+            raise ValueError(f"No metric {key!r} in {folder}/evaluations.npz; it has: {', '.join(keys)}")
         return data["timesteps"], data[name].mean(axis=1)
     column = {"r": "rollout/ep_rew_mean", "l": "rollout/ep_len_mean"}.get(key, f"rollout/ep_{key}_mean")
     with open(os.path.join(folder, "progress.csv")) as file:

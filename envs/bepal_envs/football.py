@@ -342,7 +342,7 @@ class Football(BatchedGame):
             lines.append(f"{team:5s} {cells}")
         return "\n".join(lines)
 
-    def render_rgb(self, index: int, px_per_unit: int = 100) -> np.ndarray:
+    def render_rgb(self, index: int, px_per_unit: int = 200) -> np.ndarray:
         """Top view: the pitch, left players blue (agents ringed by their vision), right red, ball white."""
         height, width = int(2 * PITCH_HALF[1] * px_per_unit), int(2 * PITCH_HALF[0] * px_per_unit)
         image = np.empty((height, width, 3), dtype=np.uint8)
@@ -362,6 +362,6 @@ class Football(BatchedGame):
             image[ring] = (120, 190, 130)
         for team, color in ((s.left[index], (40, 90, 230)), (s.right[index], (220, 40, 40))):
             for player in team:
-                image[pixel_distance(player) < 4] = color
-        image[pixel_distance(s.ball[index, :2]) < 2.5] = 255
+                image[pixel_distance(player) < px_per_unit * 0.03] = color
+        image[pixel_distance(s.ball[index, :2]) < px_per_unit * 0.018] = 255
         return image
