@@ -1,0 +1,198 @@
+"""Decode a trained model's beliefs on played episodes (bepal_zoo.beliefs, bepal_zoo.belief_correlation).
+
+Per step the policy acts as in evaluation (``act``) and the vector belief decoder reads the same belief
+features the training loss decodes: ``h`` (``[h ; m]`` for MAGIC, with the step's stored Gumbel noise).
+Targets are built after each episode from the recorded ``get_extras()`` with
+:func:`bepal_zoo.common.belief.vector_targets`, as training builds them from a rollout, so the k-step motion
+of the last steps is cut at the episode's end.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+from typing import Any, cast
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.utils import set_random_seed
+
+from bepal_envs import list_envs, make_vec_env
+from bepal_envs.predator_prey import PredatorPrey
+from bepal_envs.vec_env import TeamVecEnv
+from bepal_zoo.bepal.bepal import BEPAL
+from bepal_zoo.bepal.policies import CommActorCriticPolicy, StepOutput
+from bepal_zoo.common.belief import vector_targets
+from bepal_zoo.enjoy import DEFAULT_FOLDER, find_run, model_path, run_env_kwargs
+from bepal_zoo.train import env_id
+from bepal_zoo.utils import ALGOS
+
+NO_DECODER = "no vector belief decoder: trained with aux_coef=0 or vector_coef=0, as tarmac, magic, ic3net and commnet are"
+
+
+@dataclass
+class DecodedEpisode:
+    """One played episode of one game; arrays run over its T steps (the states the observations showed).
+
+    ``targets`` ``(T, E, F)`` are the true vector targets (shared by all viewers), ``predictions``
+    ``(T, N, E, F)`` every agent's decoded belief, ``sees`` ``(T, N, E)`` whether entity e lies in agent n's
+    vision window (Predator-Prey only, else None), ``gates`` ``(T, N)`` whether an agent talked (its message
+    reaches its teammates on the next step), ``starts`` ``(T, N)`` where its recurrent state was reset.
+    """
+
+    observations: np.ndarray
+    actions: np.ndarray
+    gates: np.ndarray
+    alive: np.ndarray
+    starts: np.ndarray
+    positions: np.ndarray
+    targets: np.ndarray
+    predictions: np.ndarray
+    sees: np.ndarray | None
+    metrics: dict[str, float]
+    frames: list[np.ndarray] = field(default_factory=list)
+
+    def errors(self) -> np.ndarray:
+        """``(T, N)`` squared error of each agent's decoded vector, averaged over its elements (NaN where dead)."""
+        error = ((self.predictions - self.targets[:, None]) ** 2).reshape(*self.alive.shape, -1).mean(-1)
+        return np.where(self.alive, error, np.nan)
+
+    def belief_error(self) -> float:
+        """Mean of :meth:`errors` over the living agent-steps (the training loss's reduction)."""
+        return float(np.nanmean(self.errors()))
+
+
+def belief_features(policy: CommActorCriticPolicy, out: StepOutput, alive: th.Tensor) -> th.Tensor:
+    """The features ``(B, N, F)`` that ``policy.act`` computed its heads from (what the decoders read)."""
+    hidden = out.state.hidden
+    if policy.comm_type != "magic":
+        return hidden
+    assert policy.comm is not None and out.noise is not None
+    return th.cat([hidden, policy.comm(hidden, alive, alive, out.noise)], dim=-1)
+
+
+def vision_flags(game: Any) -> np.ndarray | None:
+    """``(B, N, E)``: entity e (every predator, then the prey) inside predator n's window; None for other games."""
+    if not isinstance(game, PredatorPrey):
+        return None
+    entities = np.concatenate([game.predators, game.prey[:, None, :]], axis=1)
+    distance = np.abs(game.predators[:, :, None, :] - entities[:, None, :, :]).max(-1)
+    return distance <= game.vision
+
+
+def _finish(steps: list[dict[str, Any]], metrics: dict[str, float], kind: str, horizon: int) -> DecodedEpisode:
+    data = {key: np.stack([step[key] for step in steps]) for key in steps[0] if key != "frame"}
+    starts = np.zeros((len(steps), 1), dtype=bool)
+    starts[0] = True
+    features, sees = data.pop("entity_features", None), data.pop("sees", None)
+    targets = vector_targets(
+        kind,
+        data["positions"][:, None],
+        starts,
+        data["actions"][:, None],
+        data["alive"][:, None],
+        horizon,
+        None if features is None else features[:, None],
+    )[:, 0]
+    frames = [step["frame"] for step in steps if "frame" in step]
+    return DecodedEpisode(**data, targets=targets, sees=sees, metrics=metrics, frames=frames)
+
+
+@th.no_grad()
+def play_and_decode(
+    model: BEPAL, env: TeamVecEnv, n_episodes: int, deterministic: bool = False, frames: bool = False
+) -> list[DecodedEpisode]:
+    """Play ``model`` on all games of ``env`` from a reset until ``n_episodes`` episodes have finished.
+
+    :param frames: also keep ``env.game.render_rgb`` of every recorded state
+    :return: the finished episodes in the order they finished (game 0's first is first when ``env`` has one game)
+    """
+    policy = model.policy
+    if policy.vector_decoder is None:
+        raise ValueError(f"The model has {NO_DECODER}, or was loaded without an env (BEPAL.load(path, env=...) rebuilds them)")
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    policy.set_training_mode(False)
+    device, B = policy.device, env.num_envs
+    kind, horizon = env.get_attr("vector_target")[0], model.motion_horizon
+    obs = env.reset()
+    state = policy.initial_state(B)
+    starts = np.ones((B, policy.n_agents), dtype=bool)
+    extras = env.get_extras(belief_grid=False)
+    running: list[list[dict[str, Any]]] = [[] for _ in range(B)]
+    episodes: list[DecodedEpisode] = []
+    while len(episodes) < n_episodes:
+        alive = th.as_tensor(extras["alive"], device=device)
+        out = policy.act(
+            th.as_tensor(obs, dtype=th.float32, device=device),
+            state,
+            th.as_tensor(starts, device=device),
+            alive,
+            deterministic,
+        )
+        actions = out.actions.cpu().numpy()
+        record = {
+            "observations": obs,
+            "actions": actions,
+            "gates": out.gates.cpu().numpy(),
+            "alive": extras["alive"],
+            "starts": starts,
+            "positions": extras["positions"],
+            "entity_features": extras.get("entity_features"),
+            "predictions": policy.vector_decoder(belief_features(policy, out, alive)).cpu().numpy(),
+            "sees": vision_flags(env.game),
+        }
+        for i in range(B):
+            running[i].append({key: value[i] for key, value in record.items() if value is not None})
+            if frames:
+                running[i][-1]["frame"] = env.game.render_rgb(i)
+        obs, _, dones, infos = env.step(actions)
+        extras = env.get_extras(belief_grid=False)
+        state = out.state
+        starts = dones[:, None] | extras.get("agent_starts", np.zeros_like(extras["alive"]))
+        for game in np.flatnonzero(dones):
+            if len(episodes) < n_episodes:
+                episodes.append(_finish(running[game], infos[game]["episode"], kind, horizon))
+            running[game] = []
+    return episodes
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags that pick a run's model and play it, as ``bepal_zoo.enjoy`` names them."""
+    parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset (one with belief decoders)")
+    parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
+    parser.add_argument("-f", "--folder", default=DEFAULT_FOLDER, help="root of the run folders (bepal_zoo.train: logs)")
+    parser.add_argument("--exp-id", type=int, default=0, help="N of the run folder <env>_<N> (0: the latest)")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
+    which.add_argument("--load-checkpoint", type=int, metavar="STEPS", help="load rl_model_<STEPS>_steps.zip")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions")
+    parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
+    parser.add_argument("--device", default="cpu", help="torch device of the policy")
+    parser.add_argument("--num-threads", type=int, default=1, help="torch threads (0: torch's default)")
+
+
+def load_run(args: argparse.Namespace, n_envs: int) -> tuple[BEPAL, TeamVecEnv]:
+    """The run's model with its belief decoders, and ``n_envs`` games made with the run's ``env_kwargs``.
+
+    The model is loaded with the env, so the decoders are rebuilt and their saved weights loaded; the games
+    and torch are then seeded with ``args.seed`` (loading re-seeds them with the run's own seed).
+    """
+    run = find_run(args.folder, args.algo, args.env, args.exp_id)
+    path = model_path(run, args.env, args.load_best, args.load_checkpoint)
+    if args.num_threads > 0:
+        th.set_num_threads(args.num_threads)
+    kwargs = run_env_kwargs(run, args.env)
+    print(f"Loading {path}" + (f" (env_kwargs: {kwargs})" if kwargs else ""))
+    env = make_vec_env(args.env, n_envs, seed=args.seed, **kwargs)
+    try:
+        model = BEPAL.load(path, env=cast(Any, env), device=args.device)  # TeamVecEnv: a virtual VecEnv
+    except Exception:
+        env.close()
+        raise
+    if model.policy.vector_decoder is None:
+        env.close()
+        raise ValueError(f"{path} has {NO_DECODER}; decode a bepal or bepal_graph run")
+    env.seed(args.seed)
+    set_random_seed(args.seed)
+    return model, env
