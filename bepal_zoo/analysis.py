@@ -17,15 +17,13 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.utils import set_random_seed
 
-from bepal_envs import list_envs, make_vec_env
+from bepal_envs import make_vec_env
 from bepal_envs.predator_prey import PredatorPrey
 from bepal_envs.vec_env import TeamVecEnv
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.bepal.policies import CommActorCriticPolicy, StepOutput
 from bepal_zoo.common.belief import vector_targets
-from bepal_zoo.enjoy import DEFAULT_FOLDER, find_run, model_path, run_env_kwargs
-from bepal_zoo.train import env_id
-from bepal_zoo.utils import ALGOS
+from bepal_zoo.enjoy import find_run, model_path, run_env_kwargs
 
 NO_DECODER = "no vector belief decoder: trained with aux_coef=0 or vector_coef=0, as tarmac, magic, ic3net and commnet are"
 
@@ -155,21 +153,6 @@ def play_and_decode(
                 episodes.append(_finish(running[game], infos[game]["episode"], kind, horizon))
             running[game] = []
     return episodes
-
-
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    """The flags that pick a run's model and play it, as ``bepal_zoo.enjoy`` names them."""
-    parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset (one with belief decoders)")
-    parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
-    parser.add_argument("-f", "--folder", default=DEFAULT_FOLDER, help="root of the run folders (bepal_zoo.train: logs)")
-    parser.add_argument("--exp-id", type=int, default=0, help="N of the run folder <env>_<N> (0: the latest)")
-    which = parser.add_mutually_exclusive_group()
-    which.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
-    which.add_argument("--load-checkpoint", type=int, metavar="STEPS", help="load rl_model_<STEPS>_steps.zip")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions")
-    parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
-    parser.add_argument("--device", default="cpu", help="torch device of the policy")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch threads (0: torch's default)")
 
 
 def load_run(args: argparse.Namespace, n_envs: int) -> tuple[BEPAL, TeamVecEnv]:

@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from bepal_envs import get_spec
-from bepal_zoo.analysis import add_run_arguments, load_run, play_and_decode
+from bepal_zoo.analysis import load_run, play_and_decode
+from bepal_zoo.enjoy import add_run_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:

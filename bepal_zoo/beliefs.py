@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 
 from bepal_envs.predator_prey import PredatorPrey
-from bepal_zoo.analysis import DecodedEpisode, add_run_arguments, load_run, play_and_decode
-from bepal_zoo.enjoy import write_gif
+from bepal_zoo.analysis import DecodedEpisode, load_run, play_and_decode
+from bepal_zoo.enjoy import add_run_arguments, write_gif
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -43,8 +43,8 @@ CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip")
 METRIC_NAMES = {"r": "r (team return)", "l": "l (length)"}
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags that pick a run's model and play it (shared by enjoy and the belief analyses)."""
     parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
     parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
     parser.add_argument("-f", "--folder", default=DEFAULT_FOLDER, help="root of the run folders (bepal_zoo.train: logs)")
@@ -52,17 +52,22 @@ def build_parser() -> argparse.ArgumentParser:
     which = parser.add_mutually_exclusive_group()
     which.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
     which.add_argument("--load-checkpoint", type=int, metavar="STEPS", help="load rl_model_<STEPS>_steps.zip")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions")
+    parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
+    parser.add_argument("--device", default="cpu", help="torch device of the policy")
+    parser.add_argument("--num-threads", type=int, default=1, help="torch threads (0: torch's default)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_run_arguments(parser)
     parser.add_argument("-n", "--n-timesteps", type=int, default=0, help="stop after this many steps (0: no limit)")
     parser.add_argument("--n-episodes", type=int, default=10, help="episodes to play")
     parser.add_argument("--n-envs", type=int, default=1, help="games played at once")
-    parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
     parser.add_argument("--no-render", action="store_true", help="do not print the game as text")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions")
     parser.add_argument("--gif", default=None, metavar="PATH", help="record game 0's first episode as a GIF")
     parser.add_argument("--video", default=None, metavar="PATH", help="the same as mp4 (needs imageio and imageio-ffmpeg)")
     parser.add_argument("--fps", type=float, default=5.0, help="frames per second of --gif and --video")
-    parser.add_argument("--device", default="cpu", help="torch device of the policy")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch threads (0: torch's default)")
     return parser
 
 
