@@ -94,14 +94,15 @@ rware:
   teacher_steps: 3000000
   imitation_coef: 0.5
 
-# Google Research Football academy 3 vs 1 with keeper: the engine steps ~250 games/s per core, so 16 games
-# in 2 worker processes; minibatches of 8 games keep the update under 15% of the rollout time.
+# Google Research Football academy 3 vs 1 with keeper: the engines (~280 games/s per core) are the limit and
+# the update runs while they wait; 32 games in minibatches of 16 bring training to ~0.94 of the engines' rate
+# (16 games in minibatches of 8, the session-3 learning runs: 0.81).
 grf-3v1:
   n_timesteps: 2000000
   n_steps: 80
-  n_envs: 16
+  n_envs: 32
   n_eval_envs: 16
-  batch_size: 8
+  batch_size: 16
   n_epochs: 4
   learning_rate: 1.0e-3
   clip_range: 0.2
