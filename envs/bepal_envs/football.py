@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import shutil
 import tempfile
 import warnings
 from dataclasses import dataclass
@@ -229,8 +230,7 @@ class Football(BatchedGame):
     def __init__(self, config: FootballConfig, n_envs: int, seed: int | None = None) -> None:
         super().__init__(config, n_envs, seed)
         football = _import_gfootball()
-        if config.scenario not in scenarios():
-            raise ValueError(f"Unknown gfootball scenario {config.scenario!r}; valid choices: {', '.join(scenarios())}")
+        check_choice("gfootball scenario", config.scenario, tuple(scenarios()))
         scenario = football.config.Config({"level": config.scenario}).ScenarioConfig()
         n_left, n_right = len(scenario.left_team), len(scenario.right_team)
         self.logdir = tempfile.mkdtemp(prefix="gfootball_")  # gfootball wants one; nothing is dumped
@@ -254,7 +254,6 @@ class Football(BatchedGame):
         self.cores = [env.unwrapped._env for env in envs]
         roles = [player.role for player in scenario.left_team]
         self.players = np.array([i for i, role in enumerate(roles) if role != GOALKEEPER_ROLE])
-        self.keepers = [i for i, role in enumerate(roles) if role == GOALKEEPER_ROLE]
         self.n_agents, self.n_actions, self.max_steps = len(self.players), len(ACTIONS), config.max_steps
         self.obs_dim = OWN_FEATURES + PLAYER_FEATURES * (n_left + n_right - 1) + BALL_FEATURES
         self.state = MatchState(n_envs, n_left, n_right, self.n_agents)
@@ -331,6 +330,7 @@ class Football(BatchedGame):
         for core in self.cores:
             core.close()
         self.cores = []
+        shutil.rmtree(self.logdir, ignore_errors=True)
 
     # -------------------------------------------------------------------------------------- rendering
     def render_ansi(self, index: int) -> str:
