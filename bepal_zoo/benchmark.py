@@ -4,6 +4,7 @@
     python -m bepal_zoo.benchmark --envs pp-moving --n-envs 128 --num-threads 1
     python -m bepal_zoo.benchmark --envs rware --n-envs 64 --n-steps 50 --teacher   # the warm-up phase
     python -m bepal_zoo.benchmark --envs grf-3v1 --n-envs 16 --n-epochs 4 --batch-size 8 --num-threads 1 --repeats 3
+    python -m bepal_zoo.benchmark --envs pp-obstacles --n-envs 128 --n-epochs 4 --num-threads 1 --workers 1 2
 
 Full training is ``BEPAL.learn`` (rollout + update) with TarMAC and every belief decoder the env supports
 (vector, and the grid on Predator-Prey, its loss on every ``--grid-every``-th step), one update per
@@ -14,21 +15,28 @@ lets the env's teacher act in every game and adds the imitation loss (the warm-u
 ``--repeats R`` measures the three R times, interleaved, and prints the medians and training / env only (for
 engine-bound envs like GRF, how close training comes to what the engine alone can do; timings on a shared
 machine drift, and interleaving spreads the drift over all three).
+``--workers 1 2`` then times full training with that many data-parallel workers (``torch.distributed``, gloo
+on loopback, ``--num-threads`` each), the games and minibatches of ``--n-envs`` / ``--batch-size`` split
+over them as ``torchrun ... bepal_zoo.train`` does, and prints the global env-steps/s and the speed-up.
 """
 
 from __future__ import annotations
 
 import argparse
+import socket
 import time
 from typing import Any
 
 import numpy as np
 import torch as th
+import torch.distributed as dist
+import torch.multiprocessing as mp
 
 from bepal_envs import get_spec, list_envs, make_vec_env
 from bepal_envs.predator_prey import PredatorPrey
 from bepal_envs.traffic_junction import TrafficJunction
 from bepal_zoo.bepal.bepal import BEPAL
+from bepal_zoo.common import distributed
 
 
 def make_model(
@@ -98,6 +106,46 @@ def training_speed(model: BEPAL, iterations: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def _training_worker(rank: int, workers: int, port: int, args: argparse.Namespace, env_id: str, queue: Any) -> None:
+    """One data-parallel worker: its share of the games, the same model, timed over the same updates."""
+    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=workers)
+    try:
+        th.set_num_threads(args.num_threads)
+        batch_size = None if args.batch_size is None else distributed.split_over_workers(args.batch_size, "--batch-size")
+        model = make_model(
+            env_id,
+            distributed.split_over_workers(args.n_envs, "--n-envs"),
+            args.hidden_size,
+            args.grid_every,
+            args.comm,
+            args.n_epochs,
+            seed=distributed.SEED_STRIDE * rank,
+            n_steps=args.n_steps,
+            batch_size=batch_size,
+        )
+        steps = args.iterations * model.n_steps * args.n_envs  # global
+        model.learn(model.n_steps * args.n_envs)  # warm-up iteration
+        dist.barrier()
+        start = time.perf_counter()
+        model.learn(steps, reset_num_timesteps=False)
+        dist.barrier()
+        if rank == 0:
+            queue.put(steps / (time.perf_counter() - start))
+        model.get_env().close()  # type: ignore[union-attr]
+    finally:
+        dist.destroy_process_group()
+
+
+def distributed_training_speed(args: argparse.Namespace, env_id: str, workers: int) -> float:
+    """Global env-steps/s of ``workers`` data-parallel worker processes training together."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    queue = mp.get_context("spawn").SimpleQueue()
+    mp.spawn(_training_worker, args=(workers, port, args, env_id, queue), nprocs=workers, join=True)
+    return float(queue.get())
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", default=["pp-obstacles", "tj-hard"], metavar="ID", help=", ".join(list_envs()))
@@ -112,6 +160,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--n-steps", type=int, default=None, help="steps per rollout (default: the episode length)")
     parser.add_argument("--teacher", action="store_true", help="the env's teacher acts and is imitated (warm-up)")
     parser.add_argument("--repeats", type=int, default=1, help="interleaved measurements; medians are printed")
+    parser.add_argument("--workers", type=int, nargs="+", default=[], metavar="P", help="also time P data-parallel workers")
     args = parser.parse_args(argv)
     for env_id in args.envs:
         get_spec(env_id)  # fails early, naming the valid ids
@@ -146,6 +195,17 @@ def main(argv: list[str] | None = None) -> None:
         ratio = np.median([run[2] / run[0] for run in runs])
         print(f"{env_id:<16}{env_only:>12,.0f}{rollout:>12,.0f}{training:>12,.0f}{ratio:>11.2f}", flush=True)
         model.get_env().close()  # type: ignore[union-attr]
+    if args.workers:
+        print(f"\n{'env':<16}{'workers':>8}{'training':>12}{'speed-up':>10}   (global env-steps/s, medians)")
+    for env_id in args.envs if args.workers else []:
+        speeds: dict[int, list[float]] = {p: [] for p in args.workers}
+        for _ in range(max(args.repeats, 1)):  # interleaved, like the table above
+            for workers in args.workers:
+                speeds[workers].append(distributed_training_speed(args, env_id, workers))
+        base = np.median(speeds[args.workers[0]])
+        for workers, values in speeds.items():
+            speed = np.median(values)
+            print(f"{env_id:<16}{workers:>8}{speed:>12,.0f}{speed / base:>9.2f}x", flush=True)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,9 @@ Run folder (rl-baselines3-zoo layout)::
         <env_id>/config.yml          the hyperparameters used
         <env_id>/args.yml            the command-line arguments
         <env_id>/command.txt         the command line
+
+Under ``torchrun`` (several data-parallel workers, ``bepal_zoo.common.distributed``) every worker builds
+its share of the games and the same model; rank 0 alone writes the run folder, logs and evaluates.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from stable_baselines3.common.logger import Logger, make_output_format
 
 from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
+from bepal_zoo.common import distributed
 from bepal_zoo.common.callbacks import CurriculumCallback, TeamEvalCallback
 from bepal_zoo.utils import read_hyperparams, reserve_run_folder, split_hyperparams
 
@@ -48,10 +52,13 @@ class ExperimentManager:
         hyperparams.update(args.hyperparams or {})
         self.hyperparams = hyperparams
         self.zoo, self.model_kwargs = split_hyperparams(self.algo, hyperparams)
-        self.n_envs = args.n_envs or int(self.zoo.get("n_envs", 64))
+        self.n_envs = args.n_envs or int(self.zoo.get("n_envs", 64))  # games of all workers together
+        self.worker_n_envs = distributed.split_over_workers(self.n_envs, "n_envs")
+        self.is_main = distributed.is_main_process()
         self.n_timesteps = args.n_timesteps if args.n_timesteps > 0 else int(self.zoo.get("n_timesteps", 1_000_000))
         self.env_kwargs = dict(self.zoo.get("env_kwargs", {}))
         self.seed = args.seed
+        self.worker_seed = distributed.worker_seed(args.seed)
         self._save_path: str | None = None
 
     @property
@@ -72,8 +79,15 @@ class ExperimentManager:
         return self.args.n_eval_envs or self.zoo.get("n_eval_envs") or min(self.args.eval_episodes, 64)
 
     def create_envs(self, n_envs: int, eval_env: bool = False) -> Any:
-        seed = None if self.seed is None else self.seed + (10_000 if eval_env else 0)
+        seed = None if self.worker_seed is None else self.worker_seed + (10_000 if eval_env else 0)
         return make_vec_env(self.env_id, n_envs, seed=seed, **self.env_kwargs)
+
+    def worker_kwargs(self, model_kwargs: dict[str, Any]) -> dict[str, Any]:
+        """``BEPAL(...)`` arguments for this worker: ``batch_size`` counts the games of all workers."""
+        kwargs = dict(model_kwargs)
+        if kwargs.get("batch_size") is not None:
+            kwargs["batch_size"] = distributed.split_over_workers(int(kwargs["batch_size"]), "batch_size")
+        return kwargs
 
     def setup_threads(self) -> None:
         num_threads = self.args.num_threads or self.zoo.get("num_threads")
@@ -82,29 +96,38 @@ class ExperimentManager:
 
     def setup_experiment(self) -> BEPAL:
         self.setup_threads()
-        env = self.create_envs(self.n_envs)
+        env = self.create_envs(self.worker_n_envs)
+        model_kwargs = self.worker_kwargs(self.model_kwargs)
         if self.args.trained_agent:
             if not os.path.isfile(self.args.trained_agent):
                 raise FileNotFoundError(f"--trained-agent {self.args.trained_agent!r} is not a file")
-            kwargs = {k: v for k, v in self.model_kwargs.items() if k not in ("policy_kwargs",)}
+            kwargs = {k: v for k, v in model_kwargs.items() if k not in ("policy_kwargs",)}
             model = BEPAL.load(self.args.trained_agent, env=env, **kwargs)
+            if self.worker_seed is not None:  # a resumed run with --seed plays the same games again
+                model.set_random_seed(self.worker_seed)
         else:
             model = BEPAL(
                 self.zoo["policy"],
                 env,
-                seed=self.seed,
+                seed=self.worker_seed,
                 tensorboard_log=self.args.tensorboard_log or None,
-                verbose=self.args.verbose,
-                **self.model_kwargs,
+                verbose=self.args.verbose if self.is_main else 0,
+                **model_kwargs,
             )
+        model.set_logger(self.make_logger())
+        return model
+
+    def make_logger(self) -> Logger:
+        """CSV (+ stdout, TensorBoard) in the run folder; workers other than rank 0 log nothing."""
+        if not self.is_main:
+            return Logger(None, [])
         formats = [make_output_format("csv", self.save_path)]
         if self.args.verbose:
             formats.append(make_output_format("stdout", self.save_path))
         if self.args.tensorboard_log:
             tb_path = os.path.join(self.args.tensorboard_log, self.env_id, f"{self.algo}_{os.path.basename(self.save_path)}")
             formats.append(make_output_format("tensorboard", tb_path))
-        model.set_logger(Logger(self.save_path, formats))
-        return model
+        return Logger(self.save_path, formats)
 
     def callbacks(self, evaluation: bool = True) -> list[BaseCallback]:
         """Curriculum, and unless ``evaluation`` is off (tuning trials), checkpoints and evaluation."""
@@ -115,7 +138,7 @@ class ExperimentManager:
                 if len(spec) != 3:
                     raise ValueError(f"curriculum {name}: expected [start, end, fraction], got {list(spec)}")
             callbacks.append(CurriculumCallback(schedule))  # type: ignore[arg-type]
-        if not evaluation:
+        if not evaluation or not self.is_main:  # rank 0 alone checkpoints and evaluates
             return callbacks
         if self.args.save_freq > 0:
             callbacks.append(
@@ -138,6 +161,8 @@ class ExperimentManager:
         return callbacks
 
     def save_config(self) -> None:
+        if not self.is_main:
+            return
         os.makedirs(self.params_path, exist_ok=True)
         with open(os.path.join(self.params_path, "config.yml"), "w") as file:
             yaml.safe_dump({**self.hyperparams, "n_envs": self.n_envs, "n_timesteps": self.n_timesteps}, file)
@@ -151,12 +176,13 @@ class ExperimentManager:
             model.learn(
                 self.n_timesteps,
                 callback=self.callbacks(),
-                progress_bar=self.args.progress,
+                progress_bar=self.args.progress and self.is_main,
                 reset_num_timesteps=not self.args.trained_agent,
-                tb_log_name=f"{self.env_id}_{os.path.basename(self.save_path)}",
+                tb_log_name=f"{self.env_id}_{os.path.basename(self.save_path)}" if self.is_main else self.env_id,
             )
         except KeyboardInterrupt:
             pass  # keep what was learned: the model is saved below
         finally:
-            model.save(os.path.join(self.save_path, self.env_id))
-            print(f"Saving to {self.save_path}", file=sys.stderr if not self.args.verbose else sys.stdout)
+            if self.is_main:
+                model.save(os.path.join(self.save_path, self.env_id))
+                print(f"Saving to {self.save_path}", file=sys.stderr if not self.args.verbose else sys.stdout)

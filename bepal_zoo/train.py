@@ -6,6 +6,7 @@ python -m bepal_zoo.train --algo bepal --env pp --hyperparams n_envs:32 aux_coef
 python -m bepal_zoo.train --algo bepal --env pp --trained-agent logs/bepal/pp_1/pp.zip   # continue
 python -m bepal_zoo.train --algo bepal --env pp -optimize --n-trials 50 -n 500000 --storage sqlite:///pp.db
 python -m bepal_zoo.train --algo bepal --env pp --storage sqlite:///pp.db --study-name bepal_pp --trial-id 7
+torchrun --nproc-per-node 2 -m bepal_zoo.train --algo bepal --env pp-obstacles   # 2 data-parallel workers
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import os
 import sys
 
 from bepal_envs import get_spec, list_envs
+from bepal_zoo.common import distributed
 from bepal_zoo.exp_manager import ExperimentManager
 from bepal_zoo.tuning import PRUNERS, SAMPLERS, Tuner
 from bepal_zoo.utils import ALGOS, parse_key_values
@@ -66,19 +68,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def train(argv: list[str] | None = None) -> str:
-    """Run ``python -m bepal_zoo.train`` with ``argv``; returns the run folder."""
+    """Run ``python -m bepal_zoo.train`` with ``argv``; returns the run folder ("" on workers but rank 0)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     args.hyperparams = parse_key_values(args.hyperparams)
-    manager = ExperimentManager(args, argv)
-    if args.optimize_hyperparameters:
-        manager.setup_threads()
-        Tuner(manager).optimize()
-        return os.path.join(args.log_folder, args.algo)
-    model = manager.setup_experiment()
-    manager.save_config()
-    manager.learn(model)
-    return manager.save_path
+    joined = distributed.init_distributed()  # under torchrun: one of several data-parallel workers
+    try:
+        manager = ExperimentManager(args, argv)
+        if args.optimize_hyperparameters:
+            manager.setup_threads()
+            Tuner(manager).optimize()
+            return os.path.join(args.log_folder, args.algo)
+        model = manager.setup_experiment()
+        manager.save_config()
+        manager.learn(model)
+        return manager.save_path if manager.is_main else ""
+    finally:
+        if joined:
+            distributed.shutdown_distributed()
 
 
 if __name__ == "__main__":

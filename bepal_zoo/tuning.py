@@ -10,6 +10,9 @@ file (``--storage study.log``, Optuna's JournalFileBackend; safe for processes s
 Workers on several machines that share a storage and ``--study-name`` cooperate: each trial runs once.
 Outputs in ``<log_folder>/<algo>/``: ``report_<env>_<study>.csv`` (every trial), ``<study>_history.png``
 and ``<study>_importance.png``; the best trial is printed as a block for ``hyperparams/<algo>.yml``.
+
+Under ``torchrun`` one trial uses all the workers: rank 0 talks to the study, sends each trial's sampled
+values to the others, evaluates, and sends its prune decision at every evaluation point.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from optuna.storages.journal import JournalFileBackend
 from bepal_envs import get_spec
 from bepal_envs.core import choice_error
 from bepal_zoo.bepal.bepal import BEPAL
+from bepal_zoo.common import distributed
 from bepal_zoo.common.callbacks import TeamEvalCallback
 from bepal_zoo.hyperparams_opt import convert_params, sample_params
 
@@ -86,21 +90,31 @@ def _rdb_storage(url: str, attempts: int = 5) -> RDBStorage:
 
 
 class TrialEvalCallback(TeamEvalCallback):
-    """Evaluates like :class:`TeamEvalCallback`, reports the score to the trial and stops pruned trials."""
+    """Evaluates like :class:`TeamEvalCallback`, reports the score to the trial and stops pruned trials.
 
-    def __init__(self, eval_env: Any, trial: optuna.Trial, score: tuple[str, bool], **kwargs: Any) -> None:
+    With ``trial=None`` (a worker other than rank 0) it evaluates nothing: at the same evaluation points it
+    receives rank 0's decision, so all workers stop a pruned or diverged trial at the same update.
+    """
+
+    def __init__(self, eval_env: Any, trial: optuna.Trial | None, score: tuple[str, bool], **kwargs: Any) -> None:
         super().__init__(eval_env, **kwargs)
         self.trial, (self.metric, self.higher_is_better) = trial, score
         self.n_reports, self.is_pruned, self.last_score = 0, False, math.nan
 
     def evaluate(self) -> dict[str, np.ndarray]:
+        self.n_reports += 1
+        if self.trial is None:
+            self.is_pruned = distributed.broadcast_object() != "continue"
+            return {}
         results = super().evaluate()
         self.last_score = float(results[self.metric].mean())
-        if not math.isfinite(self.last_score):
+        diverged = not math.isfinite(self.last_score)
+        if not diverged:
+            self.trial.report(self.last_score, self.n_reports)
+            self.is_pruned = self.trial.should_prune()
+        distributed.broadcast_object("failed" if diverged else "pruned" if self.is_pruned else "continue")
+        if diverged:
             raise FloatingPointError(f"{self.metric} is {self.last_score}: the trial diverged")
-        self.n_reports += 1
-        self.trial.report(self.last_score, self.n_reports)
-        self.is_pruned = self.trial.should_prune()
         return results
 
     def _on_step(self) -> bool:
@@ -130,13 +144,20 @@ class Tuner:
     def objective(self, trial: optuna.Trial) -> float:
         manager = self.manager
         raw = sample_params(trial, manager.algo, manager.env_id)
-        kwargs = {**manager.model_kwargs, **convert_params(raw, manager.model_kwargs.get("policy_kwargs"))}
         # the YAML form (optimizer names, not classes), ready for hyperparams/<algo>.yml
         trial.set_user_attr("hyperparams", yaml.safe_dump(convert_params(raw, manager.hyperparams.get("policy_kwargs"))))
-        model = BEPAL(manager.zoo["policy"], manager.create_envs(manager.n_envs), seed=manager.seed, **kwargs)
+        distributed.broadcast_object(raw)  # the other workers train the same trial
+        return self.run_trial(raw, trial)
+
+    def run_trial(self, raw: dict[str, Any], trial: optuna.Trial | None) -> float:
+        """Train with the sampled values ``raw``; ``trial`` None on workers other than rank 0."""
+        manager = self.manager
+        kwargs = {**manager.model_kwargs, **convert_params(raw, manager.model_kwargs.get("policy_kwargs"))}
+        kwargs = manager.worker_kwargs(kwargs)
+        model = BEPAL(manager.zoo["policy"], manager.create_envs(manager.worker_n_envs), seed=manager.worker_seed, **kwargs)
         n_evaluations = max(self.args.n_evaluations, 1)
         callback = TrialEvalCallback(
-            manager.create_envs(manager.n_eval_envs, eval_env=True),
+            manager.create_envs(manager.n_eval_envs, eval_env=True) if trial is not None else None,
             trial,
             self.score,
             eval_freq=max(manager.n_timesteps // n_evaluations, 1),
@@ -147,22 +168,34 @@ class Tuner:
             model.learn(manager.n_timesteps, callback=[*manager.callbacks(evaluation=False), callback])
         finally:
             model.get_env().close()  # type: ignore[union-attr]
-            callback.eval_env.close()
-        if callback.is_pruned:
+            if callback.eval_env is not None:
+                callback.eval_env.close()
+        if callback.is_pruned and trial is not None:
             raise optuna.TrialPruned()
         if callback.n_reports == 0:  # training ended before the first evaluation point
             callback.evaluate()
         return callback.last_score
 
-    def optimize(self) -> optuna.Study:
+    def optimize(self) -> optuna.Study | None:
+        """Run the trials (rank 0) or follow rank 0's trials (the other workers, which return None)."""
+        if distributed.world_size() > 1:
+            if self.args.n_jobs != 1:
+                raise ValueError(f"--n-jobs {self.args.n_jobs}: under torchrun a trial uses every worker; use 1")
+            if not distributed.is_main_process():
+                while (raw := distributed.broadcast_object()) is not None:
+                    self.run_trial(raw, trial=None)
+                return None
         study = self.create_study()
-        study.optimize(
-            self.objective,
-            n_trials=self.args.n_trials,
-            n_jobs=self.args.n_jobs,
-            catch=(FloatingPointError, ValueError, RuntimeError),
-            gc_after_trial=True,
-        )
+        try:
+            study.optimize(
+                self.objective,
+                n_trials=self.args.n_trials,
+                n_jobs=self.args.n_jobs,
+                catch=(FloatingPointError, ValueError, RuntimeError),
+                gc_after_trial=True,
+            )
+        finally:
+            distributed.broadcast_object(None)  # the other workers stop following
         self.report(study)
         return study
 

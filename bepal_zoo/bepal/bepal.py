@@ -29,6 +29,7 @@ from bepal_envs.vec_env import TeamVecEnv
 from bepal_zoo.bepal.policies import CommActorCriticPolicy, CommNetPolicy, IC3NetPolicy, MAGICPolicy, TarMACPolicy, TeamState
 from bepal_zoo.common.belief import masked_mse, vector_target_shape, vector_targets
 from bepal_zoo.common.buffers import TeamRolloutBuffer
+from bepal_zoo.common.distributed import average_gradients, broadcast_parameters, world_size
 
 SelfBEPAL = TypeVar("SelfBEPAL", bound="BEPAL")
 
@@ -186,6 +187,7 @@ class BEPAL(OnPolicyAlgorithm):
             self.observation_space, self.action_space, self.lr_schedule, **policy_kwargs
         )
         self.policy = self.policy.to(self.device)
+        broadcast_parameters(self.policy)  # data-parallel workers start from rank 0's initialisation
 
     def _excluded_save_params(self) -> list[str]:
         # the rollout position is not saved: a loaded model starts fresh episodes in whatever env it gets
@@ -251,7 +253,7 @@ class BEPAL(OnPolicyAlgorithm):
             )
             actions, gates = out.actions.cpu().numpy(), out.gates.cpu().numpy()
             new_obs, rewards, dones, infos = env.step(actions)
-            self.num_timesteps += env.num_envs
+            self.num_timesteps += env.num_envs * world_size()  # global: every worker steps as many games
             callback.update_locals(locals())
             if not callback.on_step():
                 return False
@@ -398,6 +400,7 @@ class BEPAL(OnPolicyAlgorithm):
                     log("imitation_loss", imitation_loss)
                 self.policy.optimizer.zero_grad()
                 loss.backward()
+                average_gradients(self.policy.parameters())  # no-op in a single process
                 th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
                 self.policy.optimizer.step()
                 log("policy_gradient_loss", policy_loss)
