@@ -17,7 +17,8 @@ engine-bound envs like GRF, how close training comes to what the engine alone ca
 machine drift, and interleaving spreads the drift over all three).
 ``--workers 1 2`` then times full training with that many data-parallel workers (``torch.distributed``, gloo
 on loopback, ``--num-threads`` each), the games and minibatches of ``--n-envs`` / ``--batch-size`` split
-over them as ``torchrun ... bepal_zoo.train`` does, and prints the global env-steps/s and the speed-up.
+over them as ``torchrun ... bepal_zoo.train`` does (``--scaling weak``: each worker gets ``--n-envs`` games, the
+global batch grows with the workers), and prints the global env-steps/s and the speed-up.
 """
 
 from __future__ import annotations
@@ -111,10 +112,13 @@ def _training_worker(rank: int, workers: int, port: int, args: argparse.Namespac
     dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=workers)
     try:
         th.set_num_threads(args.num_threads)
-        batch_size = None if args.batch_size is None else distributed.split_over_workers(args.batch_size, "--batch-size")
+        n_envs, batch_size = args.n_envs, args.batch_size
+        if args.scaling == "strong":  # the global batch of one process, split as bepal_zoo.train splits it
+            n_envs = distributed.split_over_workers(n_envs, "--n-envs")
+            batch_size = None if batch_size is None else distributed.split_over_workers(batch_size, "--batch-size")
         model = make_model(
             env_id,
-            distributed.split_over_workers(args.n_envs, "--n-envs"),
+            n_envs,
             args.hidden_size,
             args.grid_every,
             args.comm,
@@ -123,8 +127,8 @@ def _training_worker(rank: int, workers: int, port: int, args: argparse.Namespac
             n_steps=args.n_steps,
             batch_size=batch_size,
         )
-        steps = args.iterations * model.n_steps * args.n_envs  # global
-        model.learn(model.n_steps * args.n_envs)  # warm-up iteration
+        steps = args.iterations * model.n_steps * n_envs * workers  # global
+        model.learn(model.n_steps * n_envs * workers)  # warm-up iteration
         dist.barrier()
         start = time.perf_counter()
         model.learn(steps, reset_num_timesteps=False)
@@ -161,6 +165,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--teacher", action="store_true", help="the env's teacher acts and is imitated (warm-up)")
     parser.add_argument("--repeats", type=int, default=1, help="interleaved measurements; medians are printed")
     parser.add_argument("--workers", type=int, nargs="+", default=[], metavar="P", help="also time P data-parallel workers")
+    parser.add_argument(
+        "--scaling",
+        default="strong",
+        choices=["strong", "weak"],
+        help="--workers: split --n-envs/--batch-size over the workers (strong) or give each worker that many (weak)",
+    )
     args = parser.parse_args(argv)
     for env_id in args.envs:
         get_spec(env_id)  # fails early, naming the valid ids
