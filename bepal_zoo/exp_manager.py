@@ -103,7 +103,7 @@ class ExperimentManager:
                 raise FileNotFoundError(f"--trained-agent {self.args.trained_agent!r} is not a file")
             kwargs = {k: v for k, v in model_kwargs.items() if k not in ("policy_kwargs",)}
             model = BEPAL.load(self.args.trained_agent, env=env, **kwargs)
-            if self.worker_seed is not None:  # a resumed run with --seed plays the same games again
+            if self.worker_seed is not None:  # seed torch, numpy and the games as a fresh run does
                 model.set_random_seed(self.worker_seed)
         else:
             model = BEPAL(
