@@ -24,7 +24,6 @@ global batch grows with the workers), and prints the global env-steps/s and the 
 from __future__ import annotations
 
 import argparse
-import socket
 import time
 from typing import Any
 
@@ -100,11 +99,14 @@ def rollout_speed(model: BEPAL, iterations: int) -> float:
 
 
 def training_speed(model: BEPAL, iterations: int) -> float:
-    steps = iterations * model.n_steps * model.n_envs
-    model.learn(model.n_steps * model.n_envs)  # warm-up iteration
+    """Env-steps/s of ``BEPAL.learn``; with data-parallel workers, of all of them together (call it on each)."""
+    rollout = model.n_steps * model.n_envs * distributed.world_size()  # learn counts every worker's steps
+    model.learn(rollout)  # warm-up iteration
+    distributed.barrier()
     start = time.perf_counter()
-    model.learn(steps, reset_num_timesteps=False)
-    return steps / (time.perf_counter() - start)
+    model.learn(iterations * rollout, reset_num_timesteps=False)
+    distributed.barrier()
+    return iterations * rollout / (time.perf_counter() - start)
 
 
 def _training_worker(rank: int, workers: int, port: int, args: argparse.Namespace, env_id: str, queue: Any) -> None:
@@ -127,14 +129,9 @@ def _training_worker(rank: int, workers: int, port: int, args: argparse.Namespac
             n_steps=args.n_steps,
             batch_size=batch_size,
         )
-        steps = args.iterations * model.n_steps * n_envs * workers  # global
-        model.learn(model.n_steps * n_envs * workers)  # warm-up iteration
-        dist.barrier()
-        start = time.perf_counter()
-        model.learn(steps, reset_num_timesteps=False)
-        dist.barrier()
+        speed = training_speed(model, args.iterations)
         if rank == 0:
-            queue.put(steps / (time.perf_counter() - start))
+            queue.put(speed)
         model.get_env().close()  # type: ignore[union-attr]
     finally:
         dist.destroy_process_group()
@@ -142,10 +139,8 @@ def _training_worker(rank: int, workers: int, port: int, args: argparse.Namespac
 
 def distributed_training_speed(args: argparse.Namespace, env_id: str, workers: int) -> float:
     """Global env-steps/s of ``workers`` data-parallel worker processes training together."""
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
     queue = mp.get_context("spawn").SimpleQueue()
+    port = distributed.free_local_port()
     mp.spawn(_training_worker, args=(workers, port, args, env_id, queue), nprocs=workers, join=True)
     return float(queue.get())
 

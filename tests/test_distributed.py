@@ -1,7 +1,6 @@
 """Data-parallel training: two torchrun workers on loopback run the real ``bepal_zoo.train`` CLI."""
 
 import os
-import socket
 import subprocess
 import sys
 import textwrap
@@ -41,12 +40,6 @@ WORKER = textwrap.dedent(
 )
 
 
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 def launch(tmp_path, name, *argv, workers=2):
     """``torchrun --nproc-per-node 2 worker.py ...``; returns the folder of the recorded tensors."""
     script, out = tmp_path / "worker.py", tmp_path / name
@@ -54,7 +47,7 @@ def launch(tmp_path, name, *argv, workers=2):
     out.mkdir()
     command = [
         sys.executable, "-m", "torch.distributed.run", f"--nproc-per-node={workers}",
-        "--master-addr=127.0.0.1", f"--master-port={free_port()}",
+        "--master-addr=127.0.0.1", f"--master-port={distributed.free_local_port()}",
         str(script), str(out), *argv,
     ]  # fmt: skip
     env = {**os.environ, "OMP_NUM_THREADS": "1"}

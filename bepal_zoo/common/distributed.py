@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import datetime
 import os
+import socket
 from collections.abc import Iterable
 from typing import Any
 
@@ -41,6 +42,18 @@ def init_distributed(timeout_minutes: float = 60.0) -> bool:
     backend = "nccl" if th.cuda.is_available() else "gloo"
     dist.init_process_group(backend, timeout=datetime.timedelta(minutes=timeout_minutes))
     return True
+
+
+def free_local_port() -> int:
+    """A free TCP port on loopback, for a process group of local workers (benchmarks, tests)."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def barrier() -> None:
+    if dist.is_initialized():
+        dist.barrier()
 
 
 def shutdown_distributed() -> None:
