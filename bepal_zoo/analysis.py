@@ -24,6 +24,7 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.bepal.policies import CommActorCriticPolicy, StepOutput
 from bepal_zoo.common.belief import vector_targets
 from bepal_zoo.enjoy import find_run, model_path, run_env_kwargs
+from bepal_zoo.common.threads import set_num_threads
 
 NO_DECODER = "no vector belief decoder: trained with aux_coef=0 or vector_coef=0, as tarmac, magic, ic3net and commnet are"
 
@@ -164,7 +165,7 @@ def load_run(args: argparse.Namespace, n_envs: int) -> tuple[BEPAL, TeamVecEnv]:
     run = find_run(args.folder, args.algo, args.env, args.exp_id)
     path = model_path(run, args.env, args.load_best, args.load_checkpoint)
     if args.num_threads > 0:
-        th.set_num_threads(args.num_threads)
+        set_num_threads(args.num_threads)
     kwargs = run_env_kwargs(run, args.env)
     print(f"Loading {path}" + (f" (env_kwargs: {kwargs})" if kwargs else ""))
     env = make_vec_env(args.env, n_envs, seed=args.seed, **kwargs)

@@ -28,7 +28,6 @@ import time
 from typing import Any
 
 import numpy as np
-import torch as th
 import torch.distributed as dist
 import torch.multiprocessing as mp
 
@@ -37,6 +36,7 @@ from bepal_envs.predator_prey import PredatorPrey
 from bepal_envs.traffic_junction import TrafficJunction
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
+from bepal_zoo.common.threads import set_num_threads
 
 
 def make_model(
@@ -113,7 +113,7 @@ def _training_worker(rank: int, workers: int, port: int, args: argparse.Namespac
     """One data-parallel worker: its share of the games, the same model, timed over the same updates."""
     dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=workers)
     try:
-        th.set_num_threads(args.num_threads)
+        set_num_threads(args.num_threads)
         n_envs, batch_size = args.n_envs, args.batch_size
         if args.scaling == "strong":  # the global batch of one process, split as bepal_zoo.train splits it
             n_envs = distributed.split_over_workers(n_envs, "--n-envs")
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     for env_id in args.envs:
         get_spec(env_id)  # fails early, naming the valid ids
-    th.set_num_threads(args.num_threads)
+    set_num_threads(args.num_threads)
     print(
         f"B={args.n_envs} threads={args.num_threads} comm={args.comm} grid_every={args.grid_every} "
         f"n_epochs={args.n_epochs} teacher={args.teacher}"

@@ -26,7 +26,6 @@ import sys
 from typing import Any, cast
 
 import numpy as np
-import torch as th
 import yaml
 from stable_baselines3.common.utils import set_random_seed
 
@@ -37,6 +36,7 @@ from bepal_zoo.common.evaluation import play_team_policy
 from bepal_zoo.plots.learning_curves import run_folders
 from bepal_zoo.train import env_id
 from bepal_zoo.utils import ALGOS, get_latest_run_id
+from bepal_zoo.common.threads import set_num_threads
 
 DEFAULT_FOLDER = "bepal-trained-agents"
 CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip")
@@ -221,7 +221,7 @@ def enjoy(argv: list[str] | None = None) -> dict[str, np.ndarray]:
     run = find_run(args.folder, args.algo, args.env, args.exp_id)
     path = model_path(run, args.env, args.load_best, args.load_checkpoint)
     if args.num_threads > 0:
-        th.set_num_threads(args.num_threads)
+        set_num_threads(args.num_threads)
     set_random_seed(args.seed)
     kwargs = run_env_kwargs(run, args.env)
     print(f"Loading {path}" + (f" (env_kwargs: {kwargs})" if kwargs else ""))

@@ -24,7 +24,6 @@ import shlex
 import sys
 from typing import Any
 
-import torch as th
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.logger import Logger, make_output_format
@@ -34,6 +33,7 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
 from bepal_zoo.common.callbacks import CurriculumCallback, TeamEvalCallback
 from bepal_zoo.utils import read_hyperparams, reserve_run_folder, split_hyperparams
+from bepal_zoo.common.threads import set_num_threads
 
 
 class ExperimentManager:
@@ -92,7 +92,7 @@ class ExperimentManager:
     def setup_threads(self) -> None:
         num_threads = self.args.num_threads or self.zoo.get("num_threads")
         if num_threads:
-            th.set_num_threads(int(num_threads))
+            set_num_threads(int(num_threads))
 
     def setup_experiment(self) -> BEPAL:
         self.setup_threads()

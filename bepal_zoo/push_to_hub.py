@@ -23,7 +23,6 @@ import tempfile
 from typing import Any, cast
 
 import numpy as np
-import torch as th
 from stable_baselines3.common.utils import set_random_seed
 
 from bepal_envs import list_envs, make_vec_env
@@ -35,6 +34,7 @@ from bepal_zoo.hub import NETWORK_ERRORS, HfApi, HfHubHTTPError, repo_id, run_fi
 from bepal_zoo.model_card import model_card
 from bepal_zoo.train import env_id
 from bepal_zoo.utils import ALGOS
+from bepal_zoo.common.threads import set_num_threads
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -125,7 +125,7 @@ def push_to_hub(argv: list[str] | None = None) -> str:
         if not os.path.isfile(os.path.join(run, args.env, name)):
             print(f"No {os.path.join(run, args.env, name)}: the repo goes without it", file=sys.stderr)
     if args.num_threads > 0:
-        th.set_num_threads(args.num_threads)
+        set_num_threads(args.num_threads)
     print(f"Evaluating {path} over {args.n_episodes} episodes")
     model = BEPAL.load(path, device="cpu")
     results = evaluate(model, args.env, run_env_kwargs(run, args.env), args)

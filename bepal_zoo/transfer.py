@@ -25,7 +25,6 @@ from dataclasses import fields
 from typing import Any, cast
 
 import numpy as np
-import torch as th
 from stable_baselines3.common.utils import set_random_seed
 
 from bepal_envs import get_spec, list_envs, make_vec_env
@@ -36,6 +35,7 @@ from bepal_zoo.enjoy import DEFAULT_FOLDER, find_run, model_path, run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
 from bepal_zoo.train import env_id
 from bepal_zoo.utils import ALGOS, parse_key_values
+from bepal_zoo.common.threads import set_num_threads
 
 #: ``{algo: {eval env: {"r": team returns, "l": lengths, <metric>: values}}}``, per episode
 Results = dict[str, dict[str, dict[str, np.ndarray]]]
@@ -108,7 +108,7 @@ def transfer_scores(args: argparse.Namespace) -> Results:
     """
     extra = parse_key_values(args.eval_kwargs)
     if args.num_threads > 0:
-        th.set_num_threads(args.num_threads)
+        set_num_threads(args.num_threads)
     cells: dict[str, tuple[BEPAL, dict[str, dict[str, Any]]]] = {}
     for algo in dict.fromkeys(args.algo):
         run = find_run(args.folder, algo, args.train_env, args.exp_id)

@@ -143,3 +143,21 @@ def test_rware_trains_end_to_end_with_the_teacher_warm_up(tmp_path):
     assert evaluations["deliveries_per_agent"].shape == (2, 2)
     model = BEPAL.load(os.path.join(folder, "rware-tiny-2ag.zip"))
     assert model.teacher_steps == 160 and model.imitation_coef == 0.5
+
+
+def test_set_num_threads_limits_torch_and_numpy_blas():
+    import torch as th
+    from threadpoolctl import threadpool_info
+
+    from bepal_zoo.common.threads import set_num_threads
+
+    before = th.get_num_threads()
+    try:
+        set_num_threads(1)
+        assert th.get_num_threads() == 1
+        blas = [pool for pool in threadpool_info() if pool["user_api"] == "blas"]
+        assert blas and all(pool["num_threads"] == 1 for pool in blas)
+        with pytest.raises(ValueError, match="num_threads must be at least 1, got 0"):
+            set_num_threads(0)
+    finally:
+        th.set_num_threads(before)

@@ -15,12 +15,14 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from bepal_envs.core import BatchedGame
 
 
 def _worker(remote: Connection, parent: Connection, game_cls: type[BatchedGame], config: Any, n_envs: int, seed: Any) -> None:
     parent.close()
+    threadpool_limits(limits=1, user_api="blas")  # a worker has one core; BLAS's spinning threads would take others'
     game = game_cls(config, n_envs, seed)
     while True:
         method, args, kwargs = remote.recv()
