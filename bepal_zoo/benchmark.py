@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", default=["pp-obstacles", "tj-hard"], metavar="ID", help=", ".join(list_envs()))
     parser.add_argument("--n-envs", type=int, default=256, help="games per batch")
-    parser.add_argument("--num-threads", type=int, default=2, help="torch threads")
+    parser.add_argument("--num-threads", type=int, default=2, help="torch and BLAS threads")
     parser.add_argument("--hidden-size", type=int, default=None)
     parser.add_argument("--grid-every", type=int, default=8, help="grid belief loss on every k-th step")
     parser.add_argument("--comm", default="tarmac", choices=["tarmac", "magic", "ic3net", "commnet", "none"])

@@ -55,7 +55,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions")
     parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
     parser.add_argument("--device", default="cpu", help="torch device of the policy")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch threads (0: torch's default)")
+    parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads (0: their defaults)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -53,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--n-envs", type=int, default=0, help="games played at once (0: one per episode, <= 64)")
     parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the evaluation games and actions")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch threads (0: torch's default)")
+    parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads (0: their defaults)")
     return parser
 
 

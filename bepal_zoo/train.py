@@ -50,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE", help="override YAML values")
     parser.add_argument("-conf", "--conf-file", default=None, help="YAML file instead of hyperparams/<algo>.yml")
     parser.add_argument("--n-envs", type=int, default=0, help="games per batch (override)")
-    parser.add_argument("--num-threads", type=int, default=0, help="torch threads (0: YAML value or torch default)")
+    parser.add_argument("--num-threads", type=int, default=0, help="torch and BLAS threads (0: YAML value or their defaults)")
     parser.add_argument("--progress", action="store_true", help="show a progress bar")
     parser.add_argument("--verbose", type=int, default=1, choices=[0, 1, 2])
     tuning = parser.add_argument_group("hyperparameter tuning (Optuna)")

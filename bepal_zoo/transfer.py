@@ -61,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions of every cell")
     parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
     parser.add_argument("--device", default="cpu", help="torch device of the policy")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch threads (0: torch's default)")
+    parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads (0: their defaults)")
     parser.add_argument("--digits", type=int, default=2, help="decimals in the Markdown table (the CSV has 6)")
     parser.add_argument("-o", "--output", default=None, help="write <stem>.md and <stem>.csv")
     return parser
