@@ -23,8 +23,8 @@ from bepal_envs.vec_env import TeamVecEnv
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.bepal.policies import CommActorCriticPolicy, StepOutput
 from bepal_zoo.common.belief import vector_targets
-from bepal_zoo.enjoy import find_run, model_path, run_env_kwargs
 from bepal_zoo.common.threads import set_num_threads
+from bepal_zoo.enjoy import find_run, model_path, run_env_kwargs
 
 NO_DECODER = "no vector belief decoder: trained with aux_coef=0 or vector_coef=0, as tarmac, magic, ic3net and commnet are"
 

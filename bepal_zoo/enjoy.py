@@ -33,10 +33,10 @@ from bepal_envs import list_envs, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.bepal.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import play_team_policy
+from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.plots.learning_curves import run_folders
 from bepal_zoo.train import env_id
 from bepal_zoo.utils import ALGOS, get_latest_run_id
-from bepal_zoo.common.threads import set_num_threads
 
 DEFAULT_FOLDER = "bepal-trained-agents"
 CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip")

@@ -32,8 +32,8 @@ from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
 from bepal_zoo.common.callbacks import CurriculumCallback, TeamEvalCallback
-from bepal_zoo.utils import read_hyperparams, reserve_run_folder, split_hyperparams
 from bepal_zoo.common.threads import set_num_threads
+from bepal_zoo.utils import read_hyperparams, reserve_run_folder, split_hyperparams
 
 
 class ExperimentManager:

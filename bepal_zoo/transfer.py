@@ -31,11 +31,11 @@ from bepal_envs import get_spec, list_envs, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.bepal.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import evaluate_team_policy
+from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.enjoy import DEFAULT_FOLDER, find_run, model_path, run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
 from bepal_zoo.train import env_id
 from bepal_zoo.utils import ALGOS, parse_key_values
-from bepal_zoo.common.threads import set_num_threads
 
 #: ``{algo: {eval env: {"r": team returns, "l": lengths, <metric>: values}}}``, per episode
 Results = dict[str, dict[str, dict[str, np.ndarray]]]
