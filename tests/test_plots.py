@@ -45,6 +45,10 @@ def test_learning_curve_reads_runs_and_writes_a_picture(tmp_path):
         ]
     )
     assert marked.stat().st_size != out.stat().st_size  # the line and its label are drawn
+    levelled = tmp_path / "levelled.png"
+    base = ["-f", str(tmp_path), "--algos", "bepal", "--env", "pp", "--key", "success"]
+    main([*base, "--level", "0.25", "untrained", "-o", str(levelled)])
+    assert levelled.stat().st_size != out.stat().st_size
 
 
 def test_summary_table(tmp_path):

@@ -3,6 +3,7 @@
     python -m bepal_zoo.plots.learning_curves -f logs --algos bepal tarmac --env pp --key steps_to_capture -o pp.png
     python -m bepal_zoo.plots.learning_curves --algos bepal tarmac --env rware --key deliveries_per_agent \
         --mark 3000000 "teacher removed" -o rware.png
+    python -m bepal_zoo.plots.learning_curves --algos bepal tarmac --env grf-3v1 --key success --level 0.014 untrained
 
 Reads ``evaluations.npz`` of every ``<log_folder>/<algo>/<env>_<N>/`` run (``--source train`` reads
 ``progress.csv`` and its ``rollout/ep_<key>_mean`` column instead).
@@ -56,6 +57,7 @@ def plot(
     title: str,
     output: str,
     marks: list[tuple[float, str]] | None = None,
+    levels: list[tuple[float, str]] | None = None,
 ) -> None:
     import matplotlib
 
@@ -72,6 +74,9 @@ def plot(
     for position, label in marks or []:  # e.g. where a teacher warm-up ends
         ax.axvline(position, color="gray", linestyle="--", linewidth=1)
         ax.annotate(label, (position, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points")
+    for value, label in levels or []:  # e.g. the score of untrained play
+        ax.axhline(value, color="black", linestyle=":", linewidth=1)
+        ax.annotate(label, (0.0, value), xycoords=("axes fraction", "data"), xytext=(3, 3), textcoords="offset points")
     ax.set_xlabel("env steps")
     ax.set_ylabel(key)
     ax.set_title(title)
@@ -91,6 +96,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--source", choices=["eval", "train"], default="eval")
     parser.add_argument("-o", "--output", default="learning_curve.png")
     parser.add_argument("--mark", nargs=2, action="append", metavar=("STEPS", "LABEL"), default=[], help="a vertical line")
+    parser.add_argument("--level", nargs=2, action="append", metavar=("VALUE", "LABEL"), default=[], help="a horizontal line")
     args = parser.parse_args(argv)
     curves = {}
     for algo in args.algos:
@@ -98,7 +104,8 @@ def main(argv: list[str] | None = None) -> None:
         if not folders:
             raise FileNotFoundError(f"No runs of {algo} on {args.env} under {args.log_folder}")
         curves[algo] = [read_curve(folder, args.key, args.source) for folder in folders]
-    plot(curves, args.key, args.env, args.output, [(float(steps), label) for steps, label in args.mark])
+    marks = [(float(steps), label) for steps, label in args.mark]
+    plot(curves, args.key, args.env, args.output, marks, [(float(value), label) for value, label in args.level])
     print(f"Saved {args.output}")
 
 
