@@ -2,10 +2,13 @@ import os
 
 import numpy as np
 import pytest
+import torch as th
 import yaml
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from bepal_envs import ENV_SPECS
 from bepal_zoo import BEPAL
+from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.train import train
 from bepal_zoo.utils import ALGOS, hyperparams_dir, parse_schedule, read_hyperparams, split_hyperparams
 
@@ -146,18 +149,14 @@ def test_rware_trains_end_to_end_with_the_teacher_warm_up(tmp_path):
 
 
 def test_set_num_threads_limits_torch_and_numpy_blas():
-    import torch as th
-    from threadpoolctl import threadpool_info
-
-    from bepal_zoo.common.threads import set_num_threads
-
     before = th.get_num_threads()
-    try:
-        set_num_threads(1)
-        assert th.get_num_threads() == 1
-        blas = [pool for pool in threadpool_info() if pool["user_api"] == "blas"]
-        assert blas and all(pool["num_threads"] == 1 for pool in blas)
-        with pytest.raises(ValueError, match="num_threads must be at least 1, got 0"):
-            set_num_threads(0)
-    finally:
-        th.set_num_threads(before)
+    with threadpool_limits(limits=None, user_api="blas"):  # restores the BLAS pools' sizes on exit
+        try:
+            set_num_threads(1)
+            assert th.get_num_threads() == 1
+            blas = [pool for pool in threadpool_info() if pool["user_api"] == "blas"]
+            assert blas and all(pool["num_threads"] == 1 for pool in blas)
+            with pytest.raises(ValueError, match="num_threads must be at least 1, got 0"):
+                set_num_threads(0)
+        finally:
+            th.set_num_threads(before)

@@ -105,7 +105,8 @@ def main(argv: list[str] | None = None) -> None:
             raise FileNotFoundError(f"No runs of {algo} on {args.env} under {args.log_folder}")
         curves[algo] = [read_curve(folder, args.key, args.source) for folder in folders]
     marks = [(float(steps), label) for steps, label in args.mark]
-    plot(curves, args.key, args.env, args.output, marks, [(float(value), label) for value, label in args.level])
+    levels = [(float(value), label) for value, label in args.level]
+    plot(curves, args.key, args.env, args.output, marks, levels)
     print(f"Saved {args.output}")
 
 
