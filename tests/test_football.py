@@ -193,6 +193,39 @@ def test_checkpoint_rewards_match_gfootballs_wrapper():
     reference.close()
 
 
+def test_progress_reward_pays_the_balls_net_advance_to_every_agent():
+    game = make_game("grf-3v1", 1, seed=3, n_workers=1, rewards="scoring,progress", scenario="academy_empty_goal_close")
+
+    def distance():
+        return float(np.hypot(game.state.ball[0, 0] - 1.0, game.state.ball[0, 1]))
+
+    left = ACTIONS.index("left")
+    for _ in range(3):  # take the ball
+        game.step(np.full((1, 1), left))
+    assert game.state.owned_team[0] == 0
+    start, total = distance(), 0.0
+    for _ in range(10):  # carry it away from the goal
+        rewards, _ = game.step(np.full((1, 1), left))
+        total += float(rewards.sum())
+    assert total < -0.05
+    assert total == pytest.approx(start - distance(), abs=1e-5)
+    for _ in range(40):  # shoot: the flight counts, and a goal completes the advance and pays +1 on top
+        rewards, terminated = game.step(np.full((1, 1), SHOT))
+        total += float(rewards.sum())
+        if terminated[0]:
+            break
+    assert terminated[0] and game.scored[0]
+    assert total == pytest.approx(1.0 + start, abs=1e-5)  # the engine puts the ball back on the spot: not counted
+    game.close()
+
+    team = make_game("grf-3v1", 1, seed=3, n_workers=1, rewards="scoring,progress")
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        rewards, _ = team.step(rng.integers(0, 19, (1, 3)))
+        assert np.all(rewards == rewards[:, :1]), "the progress reward is the team's: every agent gets the same"
+    team.close()
+
+
 def test_pettingzoo_face_and_worker_processes():
     env = make_env("grf-3v1")
     parallel_api_test(env, num_cycles=30)

@@ -16,6 +16,8 @@ gfootball's own. What this adapter adds:
 * **Belief targets** (training only, from ``extras()``): every player (left team, then right) and the
   ball, as ``positions`` ``(x, y)`` and ``entity_features`` ``[identity one-hot, z, dx, dy, dz, owns ball]``
   (the ball's "owns" column: somebody holds it).
+* Rewards: gfootball's scoring reward, optionally with its per-agent checkpoint rings or with a
+  team-shared "progress" reward (the ball's advance towards the goal while the team has it).
 * The time limit ``max_steps`` (80, as MAGIC trains GRF) is a truncation cut by
   :class:`~bepal_envs.vec_env.TeamVecEnv`; it must lie below the scenario's game duration.
 
@@ -48,7 +50,7 @@ N_GAME_MODES = 7
 N_STICKY = 10
 #: players move about 0.01 pitch units per step; movement features are scaled to about unit size
 MOTION_SCALE = 50.0
-REWARDS = ("scoring", "scoring,checkpoints")
+REWARDS = ("scoring", "scoring,checkpoints", "scoring,progress")
 PITCH_HALF = np.array([1.0, 0.42])
 #: own [x, y, dx, dy, has ball, sticky actions, game mode one-hot]
 OWN_FEATURES = 5 + N_STICKY + N_GAME_MODES
@@ -56,6 +58,9 @@ OWN_FEATURES = 5 + N_STICKY + N_GAME_MODES
 PLAYER_FEATURES = 6
 #: ball [visible, rel x, rel y, z, dx, dy, dz, owner none/left/right]
 BALL_FEATURES = 10
+
+#: the goal the controlled (left) team attacks
+OPPONENT_GOAL = np.array([1.0, 0.0], dtype=np.float32)
 
 N_CHECKPOINTS = 10
 CHECKPOINT_REWARD = 0.1
@@ -70,8 +75,9 @@ class FootballConfig:
 
     :param scenario: a gfootball scenario (``academy_3_vs_1_with_keeper``, the paper's)
     :param vision_radius: how far an agent sees other players and the ball (pitch units; x spans [-1, 1])
-    :param rewards: ``"scoring"`` (+1 for a goal, -1 for conceding) or ``"scoring,checkpoints"``
-        (gfootball's dense +0.1 per ball-carrying step closer to the goal)
+    :param rewards: ``"scoring"`` (+1 for a goal, -1 for conceding), ``"scoring,checkpoints"``
+        (gfootball's dense +0.1 per ring around the goal an agent first reaches carrying the ball) or
+        ``"scoring,progress"`` (every agent gets the ball's advance towards the goal while the team has it)
     :param max_steps: episode length (a truncation)
     :param n_workers: processes that step the games (1: in this process)
     """
@@ -259,6 +265,7 @@ class Football(BatchedGame):
         self.state = MatchState(n_envs, n_left, n_right, self.n_agents)
         self.scored = np.zeros(n_envs, dtype=bool)
         self.checkpoints = np.zeros((n_envs, self.n_agents), dtype=np.int64)
+        self.team_had_ball = np.zeros(n_envs, dtype=bool)  # the left team touched the ball last
         self.reset()
         duration = self.cores[0].observation()["steps_left"]
         if config.max_steps >= duration:
@@ -281,6 +288,7 @@ class Football(BatchedGame):
             self.state.read(i, raw, self.players)
         self.scored[idx] = False
         self.checkpoints[idx] = 0
+        self.team_had_ball[idx] = self.state.owned_team[idx] == 0
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         actions = self.check_actions(actions)
@@ -289,6 +297,7 @@ class Football(BatchedGame):
         joint[:, self.players] = actions
         rewards = np.zeros((self.n_envs, self.n_agents), dtype=np.float32)
         terminated = np.zeros(self.n_envs, dtype=bool)
+        distance_before = self._goal_distance()
         for i, core in enumerate(self.cores):
             _, reward, done, _ = core.step(joint[i].tolist())
             rewards[i] = reward
@@ -297,6 +306,8 @@ class Football(BatchedGame):
         self.scored |= rewards[:, 0] > 0
         if self.config.rewards == "scoring,checkpoints":
             rewards += self._checkpoint_rewards(rewards[:, 0])
+        elif self.config.rewards == "scoring,progress":
+            rewards += self._progress_rewards(distance_before, terminated, rewards[:, 0] > 0)
         self.t += 1
         return rewards, terminated
 
@@ -312,6 +323,21 @@ class Football(BatchedGame):
         bonus = CHECKPOINT_REWARD * (collected - self.checkpoints)
         self.checkpoints = collected
         return bonus.astype(np.float32)
+
+    def _goal_distance(self) -> np.ndarray:
+        return np.linalg.norm(self.state.ball[:, :2] - OPPONENT_GOAL, axis=-1)
+
+    def _progress_rewards(self, distance_before: np.ndarray, terminated: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """The ball's advance towards the opponent goal this step, paid to every agent while the left team
+        holds the ball or touched it last (a pass or a shot in flight). Backward moves cost as much, so the
+        sum telescopes to the net advance: it cannot be farmed, and a goal (+1) stays worth more than the
+        whole approach (at most the ball's start distance, 0.38 in academy 3-vs-1). The engine reports the
+        ball at its restart spot once an episode ends: a goal completes the advance, other ends add none."""
+        advance = np.where(terminated, np.where(goal, distance_before, 0.0), distance_before - self._goal_distance())
+        progress = np.where(self.team_had_ball, advance, 0.0)
+        owned = self.state.owned_team
+        self.team_had_ball = np.where(owned >= 0, owned == 0, self.team_had_ball)
+        return np.broadcast_to(progress[:, None], (self.n_envs, self.n_agents)).astype(np.float32)
 
     # ---------------------------------------------------------------------------------- observations
     def observe(self) -> np.ndarray:
