@@ -5,6 +5,8 @@
     python -m bepal_zoo.benchmark --envs rware --n-envs 64 --n-steps 50 --teacher   # the warm-up phase
     python -m bepal_zoo.benchmark --envs grf-3v1 --n-envs 16 --n-epochs 4 --batch-size 8 --num-threads 1 --repeats 3
     python -m bepal_zoo.benchmark --envs pp-obstacles --n-envs 128 --n-epochs 4 --num-threads 1 --workers 1 2
+    python -m bepal_zoo.benchmark --envs grf-3v1 --n-envs 32 --n-steps 80 --n-epochs 4 --batch-size 16 \
+        --num-threads 1 --workers 2 --env-kwargs n_workers:1   # each worker steps its engines in-process
 
 Full training is ``BEPAL.learn`` (rollout + update) with TarMAC and every belief decoder the env supports
 (vector, and the grid on Predator-Prey, its loss on every ``--grid-every``-th step), one update per
@@ -37,6 +39,7 @@ from bepal_envs.traffic_junction import TrafficJunction
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
 from bepal_zoo.common.threads import set_num_threads
+from bepal_zoo.utils import parse_key_values
 
 
 def make_model(
@@ -50,11 +53,12 @@ def make_model(
     n_steps: int | None = None,
     teacher: bool = False,
     batch_size: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> BEPAL:
     game = get_spec(env_id).game
     is_pp = game is PredatorPrey
     overrides: dict = {"belief_grid": True} if is_pp else {}
-    env = make_vec_env(env_id, n_envs, seed=seed, **overrides)
+    env = make_vec_env(env_id, n_envs, seed=seed, **overrides, **(env_kwargs or {}))
     hidden = hidden_size or (128 if game is TrafficJunction else 64)
     if teacher and not game.has_teacher:
         raise ValueError(f"--teacher: {env_id} has no teacher (Robotic Warehouse ids have one)")
@@ -128,6 +132,7 @@ def _training_worker(rank: int, workers: int, port: int, args: argparse.Namespac
             seed=distributed.SEED_STRIDE * rank,
             n_steps=args.n_steps,
             batch_size=batch_size,
+            env_kwargs=args.env_kwargs,
         )
         speed = training_speed(model, args.iterations)
         if rank == 0:
@@ -166,7 +171,11 @@ def main(argv: list[str] | None = None) -> None:
         choices=["strong", "weak"],
         help="--workers: split --n-envs/--batch-size over the workers (strong) or give each worker that many (weak)",
     )
+    parser.add_argument(
+        "--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="env parameters (e.g. n_workers:1 for GRF)"
+    )
     args = parser.parse_args(argv)
+    args.env_kwargs = parse_key_values(args.env_kwargs)
     for env_id in args.envs:
         get_spec(env_id)  # fails early, naming the valid ids
     set_num_threads(args.num_threads)
@@ -186,6 +195,7 @@ def main(argv: list[str] | None = None) -> None:
             n_steps=args.n_steps,
             teacher=args.teacher,
             batch_size=args.batch_size,
+            env_kwargs=args.env_kwargs,
         )
         runs = []
         for _ in range(max(args.repeats, 1)):

@@ -118,6 +118,14 @@ def test_benchmark_runs(capsys):
     assert "tj-easy" in capsys.readouterr().out
 
 
+def test_benchmark_passes_env_kwargs_to_the_games():
+    from bepal_zoo.benchmark import make_model
+
+    model = make_model("tj-easy", 4, None, 8, "tarmac", env_kwargs={"add_rate": 0.05})
+    assert model.get_env().game.config.add_rate == 0.05
+    model.get_env().close()
+
+
 def test_env_benchmark_runs(capsys):
     from bepal_envs.benchmark import main as benchmark
 
