@@ -12,6 +12,7 @@ from bepal_envs.football import (
     MatchState,
     belief_targets,
     local_observations,
+    teacher_actions,
 )
 from bepal_envs.subproc import SubprocGame
 
@@ -224,6 +225,34 @@ def test_progress_reward_pays_the_balls_net_advance_to_every_agent():
         rewards, _ = team.step(rng.integers(0, 19, (1, 3)))
         assert np.all(rewards == rewards[:, :1]), "the progress reward is the team's: every agent gets the same"
     team.close()
+
+
+def test_teacher_runs_at_goal_passes_under_pressure_and_shoots():
+    state = hand_built_state()  # attacker 1 holds the ball at x 0.5, the defender 0.14 away at (0.6, 0.1)
+    agents = np.array([1, 2, 3])
+    RIGHT, LEFT = ACTIONS.index("right"), ACTIONS.index("left")
+    # pressed: it turns to the teammate farthest from the defender (attacker 3, at (-0.2, 0)) ...
+    assert teacher_actions(state, agents)[0, 0] == LEFT
+    # ... and passes once it moves that way (sticky direction 0 = left)
+    state.sticky[0, 0, LEFT - 1] = 1.0
+    assert teacher_actions(state, agents)[0, 0] == ACTIONS.index("short_pass")
+    # unpressed, it runs at the goal; past the shooting line it shoots; the others run on
+    state.right[0, 1] = [-0.5, 0.0]
+    actions = teacher_actions(state, agents)
+    assert actions[0, 0] == RIGHT and actions[0, 2] == RIGHT
+    state.left[0, 1] = [0.9, 0.0]
+    assert teacher_actions(state, agents)[0, 0] == SHOT
+
+
+def test_teacher_scores_far_more_often_than_random_play():
+    env = make_vec_env("grf-3v1", 8, seed=0, n_workers=1)
+    env.reset()
+    successes = []
+    while len(successes) < 24:
+        _, _, dones, infos = env.step(env.get_extras(teacher=True)["teacher_action"])
+        successes += [infos[i]["episode"]["success"] for i in np.flatnonzero(dones)]
+    env.close()
+    assert np.mean(successes) > 0.25  # about 0.65 over 128 episodes; random play scores about 0.014
 
 
 def test_pettingzoo_face_and_worker_processes():

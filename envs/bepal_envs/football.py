@@ -62,6 +62,14 @@ BALL_FEATURES = 10
 #: the goal the controlled (left) team attacks
 OPPONENT_GOAL = np.array([1.0, 0.0], dtype=np.float32)
 
+#: the heuristic teacher passes when an opponent comes this close to the carrier and shoots beyond this x
+TEACHER_PASS_DISTANCE = 0.2
+TEACHER_SHOT_X = 0.78
+#: the 8 direction actions (ACTIONS[1:9]) by the sign of the wanted move (dx, dy); y grows downwards
+DIRECTION_ACTIONS = {
+    (-1, 0): 1, (-1, -1): 2, (0, -1): 3, (1, -1): 4, (1, 0): 5, (1, 1): 6, (0, 1): 7, (-1, 1): 8, (0, 0): 5,
+}  # fmt: skip
+
 N_CHECKPOINTS = 10
 CHECKPOINT_REWARD = 0.1
 CHECKPOINT_RADII = 0.99 - 0.8 / (N_CHECKPOINTS - 1) * np.arange(N_CHECKPOINTS)
@@ -222,12 +230,51 @@ def belief_targets(state: MatchState) -> dict[str, np.ndarray]:
     }
 
 
+def _direction_action(move: np.ndarray) -> int:
+    """The direction action towards ``move`` (components under 0.03 count as 0)."""
+    dx, dy = (int(v) for v in np.sign(np.where(np.abs(move) > 0.03, move, 0.0)))
+    return DIRECTION_ACTIONS[(dx, dy)]
+
+
+def teacher_actions(state: MatchState, agent_players: np.ndarray) -> np.ndarray:
+    """A heuristic attack's ``(B, N)`` actions, from the full match state (training-only, like RWARE's teacher).
+
+    The ball carrier runs at the goal and shoots beyond ``x = TEACHER_SHOT_X``; when an opponent comes within
+    ``TEACHER_PASS_DISTANCE`` it turns towards the teammate farthest from that opponent and, once it moves that
+    way (its sticky direction), short-passes. The others run towards the goal and wait at the shooting line.
+    """
+    B, N = state.left.shape[0], len(agent_players)
+    actions = np.zeros((B, N), dtype=np.int64)
+    goal = OPPONENT_GOAL.astype(np.float64)
+    for g in range(B):
+        carrier = state.owned_player[g] if state.owned_team[g] == 0 else -1
+        for k, player in enumerate(agent_players):
+            me = state.left[g, player]
+            if player != carrier:
+                actions[g, k] = _direction_action(goal - me) if me[0] < TEACHER_SHOT_X else ACTIONS.index("idle")
+                continue
+            if me[0] > TEACHER_SHOT_X:
+                actions[g, k] = ACTIONS.index("shot")
+                continue
+            distances = np.linalg.norm(state.right[g] - me, axis=-1)
+            opponent = state.right[g, distances.argmin()]
+            if distances.min() >= TEACHER_PASS_DISTANCE:
+                actions[g, k] = _direction_action(goal - me)
+                continue
+            mate = max((q for q in agent_players if q != player), key=lambda q: np.linalg.norm(state.left[g, q] - opponent))
+            turn = _direction_action(state.left[g, mate] - me)
+            facing = state.sticky[g, k, turn - 1] > 0  # sticky actions 0-7 are the directions, in action order
+            actions[g, k] = ACTIONS.index("short_pass") if facing else turn
+    return actions
+
+
 # ------------------------------------------------------------------------------------------------ game
 class Football(BatchedGame):
     """``n_envs`` gfootball matches stepped in one process (see :class:`FootballConfig` for the settings)."""
 
     agent_name: ClassVar[str] = "player"
     noop_action: ClassVar[int] = 0
+    has_teacher: ClassVar[bool] = True
     metric_names: ClassVar[tuple[str, ...]] = ("success",)
     score: ClassVar[tuple[str, bool]] = ("success", True)
     vector_target: ClassVar[str] = "state"
@@ -347,7 +394,10 @@ class Football(BatchedGame):
         return np.ones((self.n_envs, self.n_agents), dtype=bool)
 
     def extras(self, belief_grid: bool = True, teacher: bool = False) -> dict[str, np.ndarray]:
-        return {"alive": self.alive(), **belief_targets(self.state)}
+        out = {"alive": self.alive(), **belief_targets(self.state)}
+        if teacher:
+            out["teacher_action"] = teacher_actions(self.state, self.players)
+        return out
 
     def episode_metrics(self) -> dict[str, np.ndarray]:
         return {"success": self.scored.astype(np.float32)}

@@ -1,0 +1,11 @@
+#!/bin/bash
+# 4 fresh GRF runs, scoring reward: the heuristic teacher acts (and is imitated) for the first 150k env-steps,
+# then RL goes on alone; from a frozen snapshot of the code
+cd /work/runs/s6
+export PYTHONPATH=/work/runs/s6/snap_teacher:/work/runs/s6/snap_teacher/envs
+for algo in bepal tarmac; do for seed in 1 2; do
+  nohup python -m bepal_zoo.train --algo $algo --env grf-3v1 -n 2000000 --seed $seed --eval-freq 25000 \
+    --eval-episodes 48 --save-freq 25000 --num-threads 1 --verbose 0 -f /work/runs/s6/grf_teacher \
+    --hyperparams n_envs:16 batch_size:8 teacher_prob:1.0 teacher_steps:150000 imitation_coef:0.5 \
+    "env_kwargs:{n_workers: 1}" > /work/runs/s6/grf_teacher_${algo}_${seed}.log 2>&1 &
+done; done
