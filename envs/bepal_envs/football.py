@@ -16,6 +16,8 @@ gfootball's own. What this adapter adds:
 * **Belief targets** (training only, from ``extras()``): every player (left team, then right) and the
   ball, as ``positions`` ``(x, y)`` and ``entity_features`` ``[identity one-hot, z, dx, dy, dz, owns ball]``
   (the ball's "owns" column: somebody holds it).
+* A heuristic **teacher** (``extras(teacher=True)``, training only): run at the goal, pass when pressed,
+  shoot past the shooting line (:func:`teacher_actions`).
 * Rewards: gfootball's scoring reward, optionally with its per-agent checkpoint rings or with a
   team-shared "progress" reward (the ball's advance towards the goal while the team has it).
 * The time limit ``max_steps`` (80, as MAGIC trains GRF) is a truncation cut by
