@@ -94,15 +94,16 @@ rware:
   teacher_steps: 3000000
   imitation_coef: 0.5
 
-# Google Research Football academy 3 vs 1 with keeper: the engines (~280 games/s per core) are the limit and
-# the update runs while they wait; 32 games in minibatches of 16 bring training to ~0.94 of the engines' rate
-# (16 games in minibatches of 8, the session-3 learning runs: 0.81).
+# Google Research Football academy 3 vs 1 with keeper: a goal needs a pass around the defender, which
+# scoring-reward PPO did not find in 725k env-steps (session 5); the heuristic teacher acts (and is imitated)
+# for the first teacher_steps, then RL goes on alone (session 6). 16 games in minibatches of 8, as the
+# learning runs; for speed, 2 torchrun workers with env_kwargs {n_workers: 1} (README "Speed").
 grf-3v1:
   n_timesteps: 2000000
   n_steps: 80
-  n_envs: 32
+  n_envs: 16
   n_eval_envs: 16
-  batch_size: 16
+  batch_size: 8
   n_epochs: 4
   learning_rate: 1.0e-3
   clip_range: 0.2
@@ -114,3 +115,6 @@ grf-3v1:
   bptt_len: 10
   num_threads: 1
   policy_kwargs: {hidden_size: 64}
+  teacher_prob: 1.0
+  teacher_steps: 150000
+  imitation_coef: 0.5
