@@ -1,0 +1,35 @@
+algo: tarmac
+conf_file: null
+deterministic_eval: false
+env: grf-3v1
+eval_episodes: 48
+eval_freq: 25000
+hyperparams:
+  batch_size: 8
+  env_kwargs:
+    n_workers: 1
+  imitation_coef: 0.5
+  n_envs: 16
+  teacher_prob: 1.0
+  teacher_steps: 150000
+log_folder: /work/runs/s6/grf_teacher
+n_envs: 0
+n_eval_envs: null
+n_evaluations: 10
+n_jobs: 1
+n_startup_trials: 5
+n_timesteps: 2000000
+n_trials: 50
+num_threads: 1
+optimize_hyperparameters: false
+progress: false
+pruner: median
+sampler: tpe
+save_freq: 25000
+seed: 1
+storage: null
+study_name: null
+tensorboard_log: ''
+trained_agent: ''
+trial_id: null
+verbose: 0
