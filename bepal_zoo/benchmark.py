@@ -58,7 +58,7 @@ def make_model(
     game = get_spec(env_id).game
     is_pp = game is PredatorPrey
     overrides: dict = {"belief_grid": True} if is_pp else {}
-    env = make_vec_env(env_id, n_envs, seed=seed, **overrides, **(env_kwargs or {}))
+    env = make_vec_env(env_id, n_envs, seed=seed, **{**overrides, **(env_kwargs or {})})
     hidden = hidden_size or (128 if game is TrafficJunction else 64)
     if teacher and not game.has_teacher:
         raise ValueError(f"--teacher: {env_id} has no teacher (Robotic Warehouse ids have one)")
@@ -175,7 +175,7 @@ def main(argv: list[str] | None = None) -> None:
         "--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="env parameters (e.g. n_workers:1 for GRF)"
     )
     args = parser.parse_args(argv)
-    args.env_kwargs = parse_key_values(args.env_kwargs)
+    args.env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
     for env_id in args.envs:
         get_spec(env_id)  # fails early, naming the valid ids
     set_num_threads(args.num_threads)

@@ -106,7 +106,7 @@ def transfer_scores(args: argparse.Namespace) -> Results:
 
     Every model and eval env is checked (observation sizes) before anything is played.
     """
-    extra = parse_key_values(args.eval_kwargs)
+    extra = parse_key_values(args.eval_kwargs, "--eval-kwargs")
     if args.num_threads > 0:
         set_num_threads(args.num_threads)
     cells: dict[str, tuple[BEPAL, dict[str, dict[str, Any]]]] = {}

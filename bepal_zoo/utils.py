@@ -177,12 +177,15 @@ def reserve_run_folder(log_path: str, env_id: str) -> str:
             run_id += 1
 
 
-def parse_key_values(items: list[str]) -> dict[str, Any]:
-    """``["n_envs:32", "policy_kwargs:{hidden_size: 128}"]`` -> dict, values read with ``yaml.safe_load``."""
+def parse_key_values(items: list[str], option: str = "--hyperparams") -> dict[str, Any]:
+    """``["n_envs:32", "policy_kwargs:{hidden_size: 128}"]`` -> dict, values read with ``yaml.safe_load``.
+
+    :param option: the command-line option the items came from, for the error message
+    """
     out = {}
     for item in items:
         if ":" not in item:
-            raise ValueError(f"Bad --hyperparams item {item!r}: expected key:value")
+            raise ValueError(f"Bad {option} item {item!r}: expected key:value")
         key, value = item.split(":", 1)
         out[key.strip()] = yaml.safe_load(value)
     return out

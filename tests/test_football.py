@@ -9,6 +9,7 @@ from bepal_envs.football import (
     MOTION_SCALE,
     OWN_FEATURES,
     PLAYER_FEATURES,
+    SHOT,
     MatchState,
     belief_targets,
     local_observations,
@@ -17,8 +18,6 @@ from bepal_envs.football import (
 from bepal_envs.subproc import SubprocGame
 
 pytest.importorskip("gfootball.env", reason="gfootball is not installed (scripts/install_football.sh builds it)")
-
-SHOT = ACTIONS.index("shot")
 
 
 def hand_built_state() -> MatchState:

@@ -46,6 +46,7 @@ ACTIONS = (
     "long_pass", "high_pass", "short_pass", "shot", "sprint", "release_direction", "release_sprint",
     "sliding", "dribble", "release_dribble",
 )  # fmt: skip
+IDLE, SHORT_PASS, SHOT = ACTIONS.index("idle"), ACTIONS.index("short_pass"), ACTIONS.index("shot")
 BUILTIN_AI = len(ACTIONS)  # the extra action of set "v2": the engine's AI plays the player
 GOALKEEPER_ROLE = 0
 N_GAME_MODES = 7
@@ -247,26 +248,25 @@ def teacher_actions(state: MatchState, agent_players: np.ndarray) -> np.ndarray:
     """
     B, N = state.left.shape[0], len(agent_players)
     actions = np.zeros((B, N), dtype=np.int64)
-    goal = OPPONENT_GOAL.astype(np.float64)
     for g in range(B):
         carrier = state.owned_player[g] if state.owned_team[g] == 0 else -1
         for k, player in enumerate(agent_players):
             me = state.left[g, player]
             if player != carrier:
-                actions[g, k] = _direction_action(goal - me) if me[0] < TEACHER_SHOT_X else ACTIONS.index("idle")
+                actions[g, k] = _direction_action(OPPONENT_GOAL - me) if me[0] < TEACHER_SHOT_X else IDLE
                 continue
             if me[0] > TEACHER_SHOT_X:
-                actions[g, k] = ACTIONS.index("shot")
+                actions[g, k] = SHOT
                 continue
             distances = np.linalg.norm(state.right[g] - me, axis=-1)
             opponent = state.right[g, distances.argmin()]
             if distances.min() >= TEACHER_PASS_DISTANCE:
-                actions[g, k] = _direction_action(goal - me)
+                actions[g, k] = _direction_action(OPPONENT_GOAL - me)
                 continue
             mate = max((q for q in agent_players if q != player), key=lambda q: np.linalg.norm(state.left[g, q] - opponent))
             turn = _direction_action(state.left[g, mate] - me)
             facing = state.sticky[g, k, turn - 1] > 0  # sticky actions 0-7 are the directions, in action order
-            actions[g, k] = ACTIONS.index("short_pass") if facing else turn
+            actions[g, k] = SHORT_PASS if facing else turn
     return actions
 
 
@@ -346,7 +346,7 @@ class Football(BatchedGame):
         joint[:, self.players] = actions
         rewards = np.zeros((self.n_envs, self.n_agents), dtype=np.float32)
         terminated = np.zeros(self.n_envs, dtype=bool)
-        distance_before = self._goal_distance()
+        distance_before = self._goal_distance() if self.config.rewards == "scoring,progress" else None
         for i, core in enumerate(self.cores):
             _, reward, done, _ = core.step(joint[i].tolist())
             rewards[i] = reward
@@ -355,7 +355,7 @@ class Football(BatchedGame):
         self.scored |= rewards[:, 0] > 0
         if self.config.rewards == "scoring,checkpoints":
             rewards += self._checkpoint_rewards(rewards[:, 0])
-        elif self.config.rewards == "scoring,progress":
+        elif distance_before is not None:
             rewards += self._progress_rewards(distance_before, terminated, rewards[:, 0] > 0)
         self.t += 1
         return rewards, terminated
