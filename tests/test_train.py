@@ -168,3 +168,11 @@ def test_set_num_threads_limits_torch_and_numpy_blas():
                 set_num_threads(0)
         finally:
             th.set_num_threads(before)
+
+
+def test_key_value_options_name_the_bad_item_and_option():
+    from bepal_zoo.utils import parse_key_values
+
+    assert parse_key_values(["n_workers:1", "env_kwargs:{a: 2}"]) == {"n_workers": 1, "env_kwargs": {"a": 2}}
+    with pytest.raises(ValueError, match="Bad --env-kwargs item 'bogus': expected key:value"):
+        parse_key_values(["bogus"], "--env-kwargs")
