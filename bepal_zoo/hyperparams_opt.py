@@ -46,11 +46,20 @@ def has_grid_target(env_id: str) -> bool:
     return get_spec(env_id).game is PredatorPrey
 
 
-def sample_params(trial: optuna.Trial, algo: str, env_id: str) -> dict[str, Any]:
-    """Raw values for ``algo`` (a preset of :data:`bepal_zoo.utils.ALGOS`) on ``env_id``."""
+# What a study searches: every setting, or the belief weights alone (the rest as in the YAML, so a tuned
+# BEPAL preset still differs from its baseline only in the belief loss).
+SEARCH_SPACES = ("all", "belief")
+
+
+def sample_params(trial: optuna.Trial, algo: str, env_id: str, space: str = "all") -> dict[str, Any]:
+    """Raw values for ``algo`` (a preset of :data:`bepal_zoo.utils.ALGOS`) on ``env_id`` over ``space``."""
     if algo not in ALGOS:
         raise ValueError(f"Unknown algo {algo!r}; valid choices: {', '.join(ALGOS)}")
-    params = sample_rl_params(trial)
+    if space not in SEARCH_SPACES:
+        raise ValueError(f"Unknown search space {space!r}; valid choices: {', '.join(SEARCH_SPACES)}")
+    if space == "belief" and not ALGOS[algo]["aux"]:
+        raise ValueError(f"--search-space belief: {algo} has no belief loss; use a belief preset (bepal, bepal_graph)")
+    params = sample_rl_params(trial) if space == "all" else {}
     if ALGOS[algo]["aux"]:
         params.update(sample_belief_params(trial, env_id))
     return params

@@ -18,6 +18,7 @@ import sys
 from bepal_envs import get_spec, list_envs
 from bepal_zoo.common import distributed
 from bepal_zoo.exp_manager import ExperimentManager
+from bepal_zoo.hyperparams_opt import SEARCH_SPACES
 from bepal_zoo.tuning import PRUNERS, SAMPLERS, Tuner
 from bepal_zoo.utils import ALGOS, parse_key_values
 
@@ -56,9 +57,18 @@ def build_parser() -> argparse.ArgumentParser:
     tuning = parser.add_argument_group("hyperparameter tuning (Optuna)")
     tuning.add_argument("-optimize", "--optimize-hyperparameters", action="store_true", help="run an Optuna study")
     tuning.add_argument("--n-trials", type=int, default=50, help="trials this process runs")
+    tuning.add_argument(
+        "--max-total-trials",
+        type=int,
+        default=None,
+        help="finished (complete or pruned) trials the study should hold; a restart runs only the missing ones",
+    )
     tuning.add_argument("--n-jobs", type=int, default=1, help="trials run in parallel threads")
     tuning.add_argument("--sampler", default="tpe", choices=list(SAMPLERS))
     tuning.add_argument("--pruner", default="median", choices=list(PRUNERS))
+    tuning.add_argument(
+        "--search-space", default="all", choices=list(SEARCH_SPACES), help="tune every setting, or the belief weights alone"
+    )
     tuning.add_argument("--n-startup-trials", type=int, default=5, help="random trials before the sampler models")
     tuning.add_argument("--n-evaluations", type=int, default=10, help="evaluations (pruning points) per trial")
     tuning.add_argument("--storage", default=None, help="sqlite:///f.db, postgresql://..., or a journal file path")

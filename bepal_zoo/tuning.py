@@ -131,19 +131,22 @@ class Tuner:
         self.study_name = self.args.study_name or f"{manager.algo}_{manager.env_id}"
 
     def create_study(self) -> optuna.Study:
-        args = self.args
-        return optuna.create_study(
+        args, seed = self.args, self.manager.seed
+        study = optuna.create_study(
             study_name=self.study_name,
             storage=make_storage(args.storage),
-            sampler=make_sampler(args.sampler, args.n_startup_trials, self.manager.seed),
+            sampler=make_sampler(args.sampler, args.n_startup_trials, seed),
             pruner=make_pruner(args.pruner, args.n_startup_trials, args.n_evaluations),
             direction="maximize" if self.score[1] else "minimize",
             load_if_exists=True,
         )
+        if seed is not None and study.trials:  # a resumed study: new draws, not the first trials' again
+            study.sampler = make_sampler(args.sampler, args.n_startup_trials, seed + len(study.trials))
+        return study
 
     def objective(self, trial: optuna.Trial) -> float:
         manager = self.manager
-        raw = sample_params(trial, manager.algo, manager.env_id)
+        raw = sample_params(trial, manager.algo, manager.env_id, getattr(self.args, "search_space", "all"))
         # the YAML form (optimizer names, not classes), ready for hyperparams/<algo>.yml
         trial.set_user_attr("hyperparams", yaml.safe_dump(convert_params(raw, manager.hyperparams.get("policy_kwargs"))))
         distributed.broadcast_object(raw)  # the other workers train the same trial
@@ -186,10 +189,15 @@ class Tuner:
                     self.run_trial(raw, trial=None)
                 return None
         study = self.create_study()
+        n_trials = self.args.n_trials
+        if getattr(self.args, "max_total_trials", None) is not None:
+            finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+            n_trials = max(self.args.max_total_trials - len(study.get_trials(states=finished)), 0)
+            print(f"Study {self.study_name}: {self.args.max_total_trials - n_trials} finished trials, {n_trials} to run")
         try:
             study.optimize(
                 self.objective,
-                n_trials=self.args.n_trials,
+                n_trials=n_trials,
                 n_jobs=self.args.n_jobs,
                 catch=(FloatingPointError, ValueError, RuntimeError),
                 gc_after_trial=True,

@@ -32,6 +32,24 @@ def test_search_space_has_the_belief_weights_only_where_they_apply():
     assert kwargs == {"n_steps": 32, "policy_kwargs": {"gate": False, "hidden_size": 32}}
 
 
+def test_belief_search_space_tunes_lambda_mu_nu_alone_and_a_resumed_study_draws_anew(tmp_path):
+    study = optuna.create_study()
+    assert set(sample_params(study.ask(), "bepal", "pp", "belief")) == {"aux_coef", "vector_coef", "grid_coef"}
+    with pytest.raises(ValueError, match="tarmac has no belief loss"):
+        sample_params(study.ask(), "tarmac", "pp", "belief")
+    with pytest.raises(ValueError, match="Unknown search space 'rl'; valid choices: all, belief"):
+        sample_params(study.ask(), "bepal", "pp", "rl")
+    storage = f"{tmp_path}/journal.log"
+    common = ["--search-space", "belief", "--sampler", "random", "--seed", "3", "--storage", storage, "--study-name", "b"]
+    tune(tmp_path, "--n-trials", "1", *common, algo="bepal", env="tj-easy")
+    tune(tmp_path, "--n-trials", "1", *common, algo="bepal", env="tj-easy")  # a restarted worker, same seed
+    first, second = optuna.load_study(study_name="b", storage=make_storage(storage)).trials
+    assert set(first.params) == {"aux_coef", "vector_coef"}  # the RL settings stay the YAML's
+    assert first.params != second.params
+    tune(tmp_path, "--max-total-trials", "3", *common, algo="bepal", env="tj-easy")  # runs the missing one only
+    assert len(optuna.load_study(study_name="b", storage=make_storage(storage)).trials) == 3
+
+
 def test_study_in_sqlite_report_pictures_and_trial_retraining(tmp_path, capsys):
     storage = f"sqlite:///{tmp_path}/study.db"
     tune(tmp_path, "--n-trials", "3", "--sampler", "random", "--storage", storage, "--study-name", "s")

@@ -45,18 +45,23 @@ def evaluate_team_policy(
 ) -> dict[str, np.ndarray]:
     """Play ``n_eval_episodes`` episodes (all games of ``env`` in parallel) and report per-episode results.
 
+    Every game plays its share of the episodes (``n_eval_episodes / num_envs``, as SB3's ``evaluate_policy``):
+    counting the first episodes to finish, whichever game they come from, would favour short episodes.
+
     :return: ``{"r": team returns, "l": lengths, <metric>: values}``, each of length ``n_eval_episodes``,
         taken in the order the episodes finished
     """
     if n_eval_episodes < 1:
         raise ValueError(f"n_eval_episodes must be >= 1, got {n_eval_episodes}")
+    n_envs = env.num_envs
+    targets = np.array([(n_eval_episodes + i) // n_envs for i in range(n_envs)])
+    counts = np.zeros(n_envs, dtype=int)
     results: dict[str, list[float]] = {}
-    finished = 0
     for dones, infos in play_team_policy(policy, env, env.reset(), deterministic):
-        for i in np.flatnonzero(dones)[: n_eval_episodes - finished]:
+        for i in np.flatnonzero(dones & (counts < targets)):
             for key, value in infos[i]["episode"].items():
                 results.setdefault(key, []).append(value)
-            finished += 1
-        if finished >= n_eval_episodes:
+            counts[i] += 1
+        if (counts >= targets).all():
             break
     return {key: np.asarray(values, dtype=np.float64) for key, values in results.items()}
