@@ -12,6 +12,10 @@ Run folder (rl-baselines3-zoo layout)::
         <env_id>/args.yml            the command-line arguments
         <env_id>/command.txt         the command line
 
+With ``--run-folder DIR`` the run is written into ``DIR`` and is resumable (``bepal_zoo.common.run_folder``):
+called again on the same folder it continues from the latest checkpoint, refuses if the settings or the
+learning code changed, and does nothing once ``status.json`` says the run is finished.
+
 Under ``torchrun`` (several data-parallel workers, ``bepal_zoo.common.distributed``) every worker builds
 its share of the games and the same model; rank 0 alone writes the run folder, logs and evaluates.
 """
@@ -25,13 +29,14 @@ import sys
 from typing import Any
 
 import yaml
-from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger, make_output_format
 
 from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
-from bepal_zoo.common.callbacks import CurriculumCallback, TeamEvalCallback
+from bepal_zoo.common import run_folder
+from bepal_zoo.common.callbacks import CurriculumCallback, RunCheckpointCallback, TeamEvalCallback
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.utils import read_hyperparams, reserve_run_folder, split_hyperparams
 
@@ -60,13 +65,40 @@ class ExperimentManager:
         self.seed = args.seed
         self.worker_seed = distributed.worker_seed(args.seed)
         self._save_path: str | None = None
+        self.resumed_from: int | None = None  # steps of the checkpoint a --run-folder run continues from
+        self.checkpoint_callback: RunCheckpointCallback | None = None
 
     @property
     def save_path(self) -> str:
-        """The run folder, reserved on first use (tuning trials make none)."""
+        """The run folder: ``--run-folder``, else reserved on first use (tuning trials make none)."""
         if self._save_path is None:
-            self._save_path = reserve_run_folder(os.path.join(self.args.log_folder, self.algo), self.env_id)
+            if getattr(self.args, "run_folder", None):
+                os.makedirs(self.args.run_folder, exist_ok=True)
+                self._save_path = self.args.run_folder
+            else:
+                self._save_path = reserve_run_folder(os.path.join(self.args.log_folder, self.algo), self.env_id)
         return self._save_path
+
+    @property
+    def saved_config(self) -> dict[str, Any]:
+        """What ``<env>/config.yml`` records (and a resumed run must match)."""
+        return {**self.hyperparams, "n_envs": self.n_envs, "n_timesteps": self.n_timesteps, "seed": self.seed}
+
+    def is_finished(self) -> bool:
+        """A ``--run-folder`` run that already trained to the end."""
+        if not getattr(self.args, "run_folder", None):
+            return False
+        status = run_folder.read_status(self.save_path)
+        return bool(status.get("finished")) and int(status.get("timesteps", 0)) >= self.n_timesteps
+
+    def resume_checkpoint(self) -> tuple[int, str] | None:
+        """The checkpoint a ``--run-folder`` run continues from (None: a fresh run), after checking that the
+        folder was started with these settings and this code."""
+        if not getattr(self.args, "run_folder", None):
+            return None
+        config_path = os.path.join(self.params_path, "config.yml")
+        run_folder.check_unchanged(self.save_path, config_path, self.saved_config, run_folder.code_fingerprint())
+        return run_folder.latest_checkpoint(self.save_path)
 
     @property
     def params_path(self) -> str:
@@ -96,15 +128,21 @@ class ExperimentManager:
 
     def setup_experiment(self) -> BEPAL:
         self.setup_threads()
+        checkpoint = self.resume_checkpoint()
         env = self.create_envs(self.worker_n_envs)
         model_kwargs = self.worker_kwargs(self.model_kwargs)
-        if self.args.trained_agent:
-            if not os.path.isfile(self.args.trained_agent):
-                raise FileNotFoundError(f"--trained-agent {self.args.trained_agent!r} is not a file")
+        load_path = checkpoint[1] if checkpoint else self.args.trained_agent
+        if load_path:
+            if not os.path.isfile(load_path):
+                raise FileNotFoundError(f"--trained-agent {load_path!r} is not a file")
             kwargs = {k: v for k, v in model_kwargs.items() if k not in ("policy_kwargs",)}
-            model = BEPAL.load(self.args.trained_agent, env=env, **kwargs)
+            model = BEPAL.load(load_path, env=env, **kwargs)
+            if checkpoint:  # continue the run's step count, curve and log from the checkpoint
+                self.resumed_from = int(model.num_timesteps)
+                run_folder.truncate_progress(os.path.join(self.save_path, "progress.csv"), self.resumed_from)
             if self.worker_seed is not None:  # seed torch, numpy and the games as a fresh run does
-                model.set_random_seed(self.worker_seed)
+                # (a resumed segment draws streams of its own, the same for every resume from this checkpoint)
+                model.set_random_seed(self.worker_seed + (self.resumed_from or 0))
         else:
             model = BEPAL(
                 self.zoo["policy"],
@@ -121,7 +159,11 @@ class ExperimentManager:
         """CSV (+ stdout, TensorBoard) in the run folder; workers other than rank 0 log nothing."""
         if not self.is_main:
             return Logger(None, [])
-        formats = [make_output_format("csv", self.save_path)]
+        formats: list[Any] = (
+            [run_folder.AppendingCSVOutputFormat(os.path.join(self.save_path, "progress.csv"))]
+            if self.resumed_from is not None
+            else [make_output_format("csv", self.save_path)]
+        )
         if self.args.verbose:
             formats.append(make_output_format("stdout", self.save_path))
         if self.args.tensorboard_log:
@@ -140,12 +182,9 @@ class ExperimentManager:
             callbacks.append(CurriculumCallback(schedule))  # type: ignore[arg-type]
         if not evaluation or not self.is_main:  # rank 0 alone checkpoints and evaluates
             return callbacks
-        if self.args.save_freq > 0:
-            callbacks.append(
-                CheckpointCallback(
-                    max(self.args.save_freq // self.n_envs, 1), self.save_path, name_prefix="rl_model", verbose=0
-                )
-            )
+        if self.args.save_freq > 0 or getattr(self.args, "run_folder", None):
+            self.checkpoint_callback = RunCheckpointCallback(self.args.save_freq, self.save_path, self.n_timesteps)
+            callbacks.append(self.checkpoint_callback)
         if self.args.eval_freq > 0:
             callbacks.append(
                 TeamEvalCallback(
@@ -156,6 +195,9 @@ class ExperimentManager:
                     best_model_save_path=self.save_path,
                     deterministic=self.args.deterministic_eval,
                     verbose=self.args.verbose,
+                    history=run_folder.load_evaluations(self.save_path, self.resumed_from)
+                    if self.resumed_from is not None
+                    else None,
                 )
             )
         return callbacks
@@ -164,25 +206,40 @@ class ExperimentManager:
         if not self.is_main:
             return
         os.makedirs(self.params_path, exist_ok=True)
-        with open(os.path.join(self.params_path, "config.yml"), "w") as file:
-            yaml.safe_dump({**self.hyperparams, "n_envs": self.n_envs, "n_timesteps": self.n_timesteps}, file)
-        with open(os.path.join(self.params_path, "args.yml"), "w") as file:
+        with run_folder.atomic_open(os.path.join(self.params_path, "config.yml"), "w") as file:
+            yaml.safe_dump(self.saved_config, file)
+        with run_folder.atomic_open(os.path.join(self.params_path, "args.yml"), "w") as file:
             yaml.safe_dump(vars(self.args), file)
-        with open(os.path.join(self.params_path, "command.txt"), "w") as file:
+        with open(os.path.join(self.params_path, "command.txt"), "a" if self.resumed_from is not None else "w") as file:
             file.write(" ".join(["python -m bepal_zoo.train", *map(shlex.quote, self.argv)]) + "\n")
+        if getattr(self.args, "run_folder", None):
+            run_folder.save_code_fingerprint(self.save_path, run_folder.code_fingerprint())
 
     def learn(self, model: BEPAL) -> None:
+        """Train to ``n_timesteps`` (a resumed run: the steps still missing), then save the final model.
+
+        Stopped with Ctrl-C, a ``--run-folder`` run saves a checkpoint to continue from; other runs save
+        their model as final, as rl-baselines3-zoo does. A run that fails saves nothing final.
+        """
+        resumed = self.resumed_from is not None
+        callbacks = self.callbacks()
         try:
             model.learn(
-                self.n_timesteps,
-                callback=self.callbacks(),
+                self.n_timesteps - (self.resumed_from or 0),
+                callback=callbacks,
                 progress_bar=self.args.progress and self.is_main,
-                reset_num_timesteps=not self.args.trained_agent,
+                reset_num_timesteps=not (self.args.trained_agent or resumed),
                 tb_log_name=f"{self.env_id}_{os.path.basename(self.save_path)}" if self.is_main else self.env_id,
             )
         except KeyboardInterrupt:
-            pass  # keep what was learned: the model is saved below
-        finally:
-            if self.is_main:
-                model.save(os.path.join(self.save_path, self.env_id))
-                print(f"Saving to {self.save_path}", file=sys.stderr if not self.args.verbose else sys.stdout)
+            if self.is_main and self.checkpoint_callback is not None and getattr(self.args, "run_folder", None):
+                path = self.checkpoint_callback.save_checkpoint()
+                print(f"Interrupted: checkpoint {path}; the same command continues the run", file=sys.stderr)
+                return
+        if self.is_main:
+            run_folder.atomic_save_model(model, os.path.join(self.save_path, self.env_id))
+            if self.checkpoint_callback is not None:
+                if getattr(self.args, "run_folder", None):  # where a longer n_timesteps would continue from
+                    self.checkpoint_callback.save_checkpoint()
+                self.checkpoint_callback.write_status(finished=True)
+            print(f"Saving to {self.save_path}", file=sys.stderr if not self.args.verbose else sys.stdout)

@@ -12,11 +12,12 @@ torchrun --nproc-per-node 2 -m bepal_zoo.train --algo bepal --env pp-obstacles  
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 
 from bepal_envs import get_spec, list_envs
-from bepal_zoo.common import distributed
+from bepal_zoo.common import distributed, run_folder
 from bepal_zoo.exp_manager import ExperimentManager
 from bepal_zoo.hyperparams_opt import SEARCH_SPACES
 from bepal_zoo.tuning import PRUNERS, SAMPLERS, Tuner
@@ -48,6 +49,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--save-freq", type=int, default=-1, help="checkpoint every n env-steps (<= 0: never)")
     parser.add_argument("-tb", "--tensorboard-log", default="", help="TensorBoard log folder")
     parser.add_argument("-i", "--trained-agent", default="", help="model .zip to continue training")
+    parser.add_argument(
+        "--run-folder",
+        default=None,
+        help="write the run into this folder; called again, continue it from its latest checkpoint (one curve)",
+    )
     parser.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE", help="override YAML values")
     parser.add_argument("-conf", "--conf-file", default=None, help="YAML file instead of hyperparams/<algo>.yml")
     parser.add_argument("--n-envs", type=int, default=0, help="games per batch (override)")
@@ -89,9 +95,15 @@ def train(argv: list[str] | None = None) -> str:
             manager.setup_threads()
             Tuner(manager).optimize()
             return os.path.join(args.log_folder, args.algo)
-        model = manager.setup_experiment()
-        manager.save_config()
-        manager.learn(model)
+        if args.run_folder and args.trained_agent:
+            raise ValueError("--run-folder continues its own checkpoints; it cannot be combined with --trained-agent")
+        if manager.is_finished():
+            print(f"Run {args.run_folder} is finished ({manager.n_timesteps} env-steps); nothing to train")
+            return manager.save_path
+        with run_folder.run_lock(args.run_folder) if args.run_folder else contextlib.nullcontext():
+            model = manager.setup_experiment()
+            manager.save_config()
+            manager.learn(model)
         return manager.save_path if manager.is_main else ""
     finally:
         if joined:

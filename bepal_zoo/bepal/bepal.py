@@ -436,6 +436,8 @@ class BEPAL(OnPolicyAlgorithm):
             dropped = [k for k in policy_params if k.split(".")[0] in ("vector_decoder", "grid_decoder") and k not in own]
             for key in dropped:
                 del policy_params[key]
-            if dropped:  # the saved optimizer state covers the dropped parameters too: start it afresh
+            if dropped or "policy.optimizer" not in load_path_or_dict:
+                # the saved optimizer state covers the dropped parameters too, or a compact zip (a shipped
+                # agent, run_folder.compact_model) has none: start it afresh
                 load_path_or_dict["policy.optimizer"] = self.policy.optimizer.state_dict()
         BaseAlgorithm.set_parameters(self, load_path_or_dict, exact_match=exact_match, device=device)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 from typing import Any, cast
 
 import numpy as np
@@ -10,6 +11,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from bepal_zoo.bepal.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import evaluate_team_policy
+from bepal_zoo.common.run_folder import atomic_save_model, atomic_savez, write_status
 
 
 class TeamEvalCallback(BaseCallback):
@@ -21,6 +23,8 @@ class TeamEvalCallback(BaseCallback):
     :param log_path: folder of ``evaluations.npz`` (None: not written)
     :param best_model_save_path: folder of ``best_model.zip`` (highest mean team return; None: not saved)
     :param deterministic: greedy actions (the paper reports stochastic play)
+    :param history: earlier evaluations of this run (a resumed run: ``run_folder.load_evaluations``), which
+        ``evaluations.npz`` continues
     """
 
     def __init__(
@@ -32,14 +36,21 @@ class TeamEvalCallback(BaseCallback):
         best_model_save_path: str | None = None,
         deterministic: bool = False,
         verbose: int = 1,
+        history: dict[str, list] | None = None,
     ) -> None:
         super().__init__(verbose)
         self.eval_env, self.eval_freq, self.n_eval_episodes = eval_env, eval_freq, n_eval_episodes
         self.log_path, self.best_model_save_path, self.deterministic = log_path, best_model_save_path, deterministic
-        self.best_mean_reward = -np.inf
-        self.last_mean_reward = -np.inf
-        self.history: dict[str, list] = {"timesteps": []}
+        self.history: dict[str, list] = history if history and history["timesteps"] else {"timesteps": []}
+        returns = [float(np.mean(r)) for r in self.history.get("r", [])]
+        self.best_mean_reward = max(returns, default=-np.inf)
+        self.last_mean_reward = returns[-1] if returns else -np.inf
         self._next_eval = eval_freq
+
+    def _on_training_start(self) -> None:
+        # a resumed run evaluates at the same multiples of eval_freq as a run that was never stopped
+        if self.eval_freq > 0:
+            self._next_eval = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
 
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.num_timesteps >= self._next_eval:
@@ -72,11 +83,11 @@ class TeamEvalCallback(BaseCallback):
                 "ep_lengths": np.asarray(self.history["l"]),
             }
             arrays.update({k: np.asarray(v) for k, v in self.history.items() if k not in ("timesteps", "r", "l")})
-            np.savez(os.path.join(self.log_path, "evaluations.npz"), **arrays)  # type: ignore[arg-type]
+            atomic_savez(os.path.join(self.log_path, "evaluations.npz"), **arrays)
         if mean_reward > self.best_mean_reward:
             self.best_mean_reward = mean_reward
             if self.best_model_save_path is not None:
-                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+                atomic_save_model(self.model, os.path.join(self.best_model_save_path, "best_model"))
         self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
         self.logger.dump(self.num_timesteps)
         return results
@@ -102,3 +113,54 @@ class CurriculumCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         return True
+
+
+class RunCheckpointCallback(BaseCallback):
+    """Save ``rl_model_<steps>_steps.zip`` every ``save_freq`` env-steps (all games counted), atomically, at
+    the same multiples of ``save_freq`` whether or not the run was resumed in between; and keep
+    ``status.json`` (steps, env-steps/s of this process, target) up to date at the end of every rollout.
+
+    :param n_timesteps: the run's target, for the status (progress and ETA)
+    """
+
+    def __init__(self, save_freq: int, save_path: str, n_timesteps: int, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.save_freq, self.save_path, self.n_timesteps = save_freq, save_path, n_timesteps
+        self._next_save = save_freq
+        self._start_time, self._start_steps = 0.0, 0
+
+    def _on_training_start(self) -> None:
+        if self.save_freq > 0:
+            self._next_save = (self.num_timesteps // self.save_freq + 1) * self.save_freq
+        self._start_time, self._start_steps = time.time(), self.num_timesteps
+        self.write_status()
+
+    def _on_step(self) -> bool:
+        if self.save_freq > 0 and self.num_timesteps >= self._next_save:
+            while self._next_save <= self.num_timesteps:
+                self._next_save += self.save_freq
+            self.save_checkpoint()
+        return True
+
+    def save_checkpoint(self) -> str:
+        path = os.path.join(self.save_path, f"rl_model_{self.num_timesteps}_steps.zip")
+        atomic_save_model(self.model, path)
+        if self.verbose >= 1:
+            print(f"Saving model checkpoint to {path}")
+        return path
+
+    def _on_rollout_end(self) -> None:
+        self.write_status()
+
+    def write_status(self, finished: bool = False) -> None:
+        elapsed = time.time() - self._start_time
+        fps = (self.num_timesteps - self._start_steps) / elapsed if elapsed > 0 else 0.0
+        write_status(
+            self.save_path,
+            timesteps=int(self.num_timesteps),
+            n_timesteps=self.n_timesteps,
+            fps=round(fps, 1),
+            updated=time.time(),
+            pid=os.getpid(),
+            finished=finished,
+        )

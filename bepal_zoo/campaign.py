@@ -1,0 +1,386 @@
+"""Training campaigns: many seeded runs from one plan file, resumable at any moment.
+
+python -m bepal_zoo.campaign campaigns/pp.yml --jobs 2          # start, or continue, every run of the plan
+python -m bepal_zoo.campaign campaigns/pp.yml --status          # the status table, without training
+python -m bepal_zoo.campaign campaigns/pp.yml --pack            # copy what a fresh machine needs into the plan's pack folder
+
+A plan (YAML) names the campaign, its run folder root and the runs::
+
+    name: pp-zoo
+    log_folder: ~/bepal-runs/pp-zoo        # relative paths are relative to the current directory
+    pack_folder: docs/results/pp-zoo/runs  # --pack writes here; a run missing locally is restored from here
+    defaults: {seeds: [1, 2, 3], n_timesteps: 2000000, save_freq: 250000, eval_freq: 50000}
+    runs:
+      - {algo: tarmac, env: pp}
+      - {algo: bepal, env: pp, hyperparams: {aux_coef: 2.0}, label: bepal-aux2}
+
+Every (run, seed) trains with ``python -m bepal_zoo.train --run-folder <log_folder>/<label>/<env>_<seed>``
+(label: the algo unless given), one thread each, up to ``--jobs`` at a time, in plan order. Called again, the
+campaign skips finished runs, continues the others from their latest checkpoint (one continuous
+``evaluations.npz``), and refuses a run whose settings or learning code changed, naming the difference.
+Training processes die with the campaign (``kill -9`` included) and lose only the steps since their last
+checkpoint. Progress (steps, env-steps/s, latest score, ETA) is printed every ``--report-every`` seconds and
+written to ``<log_folder>/status.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import dataclasses
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import yaml
+
+from bepal_envs import get_spec
+from bepal_envs.core import choice_error
+from bepal_zoo.common import run_folder
+from bepal_zoo.utils import ALGOS
+
+PLAN_KEYS = ("name", "log_folder", "pack_folder", "defaults", "runs")
+RUN_KEYS = (
+    "algo",
+    "env",
+    "label",
+    "seeds",
+    "n_timesteps",
+    "save_freq",
+    "eval_freq",
+    "eval_episodes",
+    "num_threads",
+    "hyperparams",
+)
+DEFAULTS: dict[str, Any] = {
+    "seeds": [1, 2, 3],
+    "n_timesteps": None,  # the YAML's n_timesteps
+    "save_freq": 250_000,
+    "eval_freq": 50_000,
+    "eval_episodes": 128,
+    "num_threads": 1,
+    "hyperparams": {},
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One seeded run of a plan."""
+
+    algo: str
+    env: str
+    seed: int
+    label: str
+    folder: str
+    n_timesteps: int | None
+    save_freq: int
+    eval_freq: int
+    eval_episodes: int
+    num_threads: int
+    hyperparams: dict[str, Any]
+
+    @property
+    def name(self) -> str:
+        return f"{self.label}/{self.env}_{self.seed}"
+
+    def command(self) -> list[str]:
+        argv = [sys.executable, "-m", "bepal_zoo.train", "--algo", self.algo, "--env", self.env]
+        argv += ["--seed", str(self.seed), "--run-folder", self.folder, "--verbose", "0"]
+        argv += ["--save-freq", str(self.save_freq), "--eval-freq", str(self.eval_freq)]
+        argv += ["--eval-episodes", str(self.eval_episodes), "--num-threads", str(self.num_threads)]
+        if self.n_timesteps:
+            argv += ["-n", str(self.n_timesteps)]
+        if self.hyperparams:
+            argv += ["--hyperparams", *(f"{k}:{json.dumps(v)}" for k, v in self.hyperparams.items())]  # JSON is YAML
+        return argv
+
+
+@dataclasses.dataclass
+class Plan:
+    name: str
+    log_folder: str
+    pack_folder: str | None
+    jobs: list[Job]
+
+
+def _check_keys(where: str, mapping: Any, valid: tuple[str, ...]) -> None:
+    if not isinstance(mapping, dict):
+        raise ValueError(f"{where} must be a mapping, got {mapping!r}")
+    for key in mapping:
+        if key not in valid:
+            raise choice_error(f"key in {where}", key, valid)
+
+
+def read_plan(path: str, log_folder: str | None = None) -> Plan:
+    """Parse and check a plan file; ``log_folder`` overrides the plan's."""
+    with open(path) as file:
+        raw = yaml.safe_load(file) or {}
+    _check_keys(f"plan {path}", raw, PLAN_KEYS)
+    if not raw.get("runs"):
+        raise ValueError(f"plan {path} lists no runs (a 'runs:' list of {{algo: ..., env: ...}})")
+    name = str(raw.get("name") or os.path.splitext(os.path.basename(path))[0])
+    root = os.path.abspath(os.path.expanduser(log_folder or raw.get("log_folder") or os.path.join("logs", "campaigns", name)))
+    _check_keys(f"defaults of {path}", raw.get("defaults", {}), RUN_KEYS)
+    defaults = {**DEFAULTS, **raw.get("defaults", {})}
+    jobs: list[Job] = []
+    for index, entry in enumerate(raw["runs"]):
+        _check_keys(f"run {index} of {path}", entry, RUN_KEYS)
+        run = {**defaults, **entry}
+        for key in ("algo", "env"):
+            if key not in run:
+                raise ValueError(f"run {index} of {path} has no {key!r}")
+        if run["algo"] not in ALGOS:
+            raise choice_error(f"algo of run {index}", run["algo"], ALGOS)
+        get_spec(run["env"])  # an unknown env id fails with the valid ones
+        label = str(run.get("label") or run["algo"])
+        for seed in run["seeds"]:
+            jobs.append(
+                Job(
+                    algo=run["algo"],
+                    env=run["env"],
+                    seed=int(seed),
+                    label=label,
+                    folder=os.path.join(root, label, f"{run['env']}_{int(seed)}"),
+                    n_timesteps=int(run["n_timesteps"]) if run["n_timesteps"] else None,
+                    save_freq=int(run["save_freq"]),
+                    eval_freq=int(run["eval_freq"]),
+                    eval_episodes=int(run["eval_episodes"]),
+                    num_threads=int(run["num_threads"]),
+                    hyperparams=dict(run["hyperparams"] or {}),
+                )
+            )
+    names = [job.name for job in jobs]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise ValueError(f"plan {path} lists these runs twice (give one a 'label'): {', '.join(duplicates)}")
+    pack = raw.get("pack_folder")
+    return Plan(name, root, os.path.abspath(pack) if pack else None, jobs)
+
+
+# ------------------------------------------------------------------------------------------ progress
+def job_progress(job: Job) -> dict[str, Any]:
+    """Steps, target, env-steps/s, latest evaluation score and state of ``job`` from its run folder."""
+    status = run_folder.read_status(job.folder)
+    metric, _ = get_spec(job.env).game.score
+    history = run_folder.load_evaluations(job.folder)
+    score = float(np.mean(history[metric][-1])) if history.get(metric) else None
+    latest = run_folder.latest_checkpoint(job.folder)
+    steps = int(status.get("timesteps", latest[0] if latest else 0))
+    target = int(status.get("n_timesteps") or job.n_timesteps or 0)
+    fps = float(status.get("fps", 0.0))
+    eta = (target - steps) / fps if fps > 0 and target > steps else None
+    return {
+        "steps": steps,
+        "target": target,
+        "fps": fps,
+        "score": score,
+        "metric": metric,
+        "eta_s": eta,
+        "finished": bool(status.get("finished")) and steps >= (job.n_timesteps or 0),
+    }
+
+
+def _duration(seconds: float | None) -> str:
+    if seconds is None:
+        return "-"
+    hours, rest = divmod(int(seconds), 3600)
+    return f"{hours}h{rest // 60:02d}" if hours else f"{rest // 60}m{rest % 60:02d}"
+
+
+def status_table(plan: Plan, states: dict[str, str]) -> str:
+    """The campaign as a Markdown table, a row per run."""
+    lines = [
+        f"# Campaign {plan.name}",
+        "",
+        "| run | state | env-steps | of | env-steps/s | latest score | ETA |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for job in plan.jobs:
+        p = job_progress(job)
+        state = "finished" if p["finished"] else states.get(job.name, "started" if p["steps"] else "waiting")
+        score = "-" if p["score"] is None else f"{p['metric']} {p['score']:.3g}"
+        fps = f"{p['fps']:.0f}" if state == "running" else "-"
+        eta = _duration(p["eta_s"]) if state == "running" else "-"
+        lines.append(f"| {job.name} | {state} | {p['steps']:,} | {p['target']:,} | {fps} | {score} | {eta} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_status_table(plan: Plan, states: dict[str, str]) -> str:
+    table = status_table(plan, states)
+    with run_folder.atomic_open(os.path.join(plan.log_folder, "status.md"), "w") as file:
+        file.write(table)
+    return table
+
+
+# ------------------------------------------------------------------------------------------ running
+def _die_with_parent() -> None:
+    """In the child before exec: SIGKILL when the campaign process ends, however it ends (Linux)."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+def start(job: Job) -> subprocess.Popen:
+    os.makedirs(job.folder, exist_ok=True)
+    log = open(os.path.join(job.folder, "train.log"), "a")
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen(job.command(), stdout=log, stderr=subprocess.STDOUT, env=env, preexec_fn=_die_with_parent)
+
+
+def _tail(path: str, n: int = 5) -> str:
+    try:
+        with open(path) as file:
+            return "".join(file.readlines()[-n:]).rstrip()
+    except FileNotFoundError:
+        return ""
+
+
+def run_campaign(plan: Plan, n_jobs: int = 2, poll_s: float = 2.0, report_every_s: float = 300.0) -> dict[str, str]:
+    """Train every unfinished run of ``plan``, ``n_jobs`` at a time; returns each run's final state."""
+    if n_jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {n_jobs}")
+    restore(plan)
+    states: dict[str, str] = {}
+    pending = [job for job in plan.jobs if not job_progress(job)["finished"]]
+    print(
+        f"Campaign {plan.name}: {len(plan.jobs) - len(pending)} of {len(plan.jobs)} runs finished, "
+        f"{len(pending)} to train, {n_jobs} at a time, in {plan.log_folder}",
+        flush=True,
+    )
+    running: dict[str, tuple[Job, subprocess.Popen]] = {}
+    last_report = 0.0
+
+    def stop(signum: int, _frame: Any) -> None:  # Ctrl-C / SIGTERM: the runs save a checkpoint and stop
+        for _, process in running.values():
+            process.send_signal(signal.SIGINT)
+        for _, process in running.values():
+            process.wait()
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    while pending or running:
+        while pending and len(running) < n_jobs:
+            job = pending.pop(0)
+            running[job.name] = (job, start(job))
+            states[job.name] = "running"
+        time.sleep(poll_s)
+        for name, (job, process) in list(running.items()):
+            if process.poll() is None:
+                continue
+            del running[name]
+            if process.returncode == 0 and job_progress(job)["finished"]:
+                states[name] = "finished"
+                print(f"{name}: finished", flush=True)
+            else:
+                states[name] = "failed"
+                print(
+                    f"{name}: failed (exit {process.returncode}), {job.folder}/train.log ends:\n"
+                    f"{_tail(os.path.join(job.folder, 'train.log'))}",
+                    flush=True,
+                )
+        table = write_status_table(plan, states)
+        if time.time() - last_report >= report_every_s or not (pending or running):
+            print(table, flush=True)
+            last_report = time.time()
+    return states
+
+
+# ------------------------------------------------------------------------------------------ pack / restore
+PACKED_FILES = ("evaluations.npz", "progress.csv", run_folder.STATUS_FILE, run_folder.CODE_FILE)
+
+
+def pack(plan: Plan) -> list[str]:
+    """Copy into the plan's pack folder what continues or reports each run on another machine: the
+    evaluations, log, settings, status and code record; the final model of a finished run (without its
+    optimizer state), else its latest checkpoint (replacing the one packed before). Returns the runs packed."""
+    if not plan.pack_folder:
+        raise ValueError(f"plan {plan.name} has no pack_folder")
+    packed = []
+    for job in plan.jobs:
+        latest = run_folder.latest_checkpoint(job.folder)
+        if latest is None:
+            continue
+        target = os.path.join(plan.pack_folder, job.label, f"{job.env}_{job.seed}")
+        os.makedirs(target, exist_ok=True)
+        for name in os.listdir(target):
+            if name.endswith(".zip"):
+                os.remove(os.path.join(target, name))
+        for name in PACKED_FILES:
+            if os.path.isfile(os.path.join(job.folder, name)):
+                shutil.copy2(os.path.join(job.folder, name), target)
+        shutil.copytree(os.path.join(job.folder, job.env), os.path.join(target, job.env), dirs_exist_ok=True)
+        if job_progress(job)["finished"]:  # a finished run ships its final model, compact
+            run_folder.compact_model(os.path.join(job.folder, f"{job.env}.zip"), os.path.join(target, f"{job.env}.zip"))
+        else:
+            shutil.copy2(latest[1], target)
+        packed.append(job.name)
+    return packed
+
+
+def restore(plan: Plan) -> list[str]:
+    """Copy packed runs that are further along than the local run folder (e.g. on a fresh machine)."""
+    if not plan.pack_folder:
+        return []
+    restored = []
+    for job in plan.jobs:
+        source = os.path.join(plan.pack_folder, job.label, f"{job.env}_{job.seed}")
+        if not os.path.isdir(source):
+            continue
+        packed_steps = int(run_folder.read_status(source).get("timesteps", 0))
+        if packed_steps <= job_progress(job)["steps"]:
+            continue
+        shutil.copytree(source, job.folder, dirs_exist_ok=True)
+        final = os.path.join(job.folder, f"{job.env}.zip")
+        if os.path.isfile(final) and run_folder.latest_checkpoint(job.folder) is None:
+            shutil.copy2(final, os.path.join(job.folder, f"rl_model_{packed_steps}_steps.zip"))
+        restored.append(job.name)
+    if restored:
+        print(f"Restored from {plan.pack_folder}: {', '.join(restored)}")
+    return restored
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("plan", help="plan file (YAML), e.g. campaigns/pp.yml")
+    parser.add_argument("--jobs", type=int, default=2, help="runs trained at the same time (one thread each)")
+    parser.add_argument("--log-folder", default=None, help="root of the run folders (default: the plan's)")
+    parser.add_argument("--report-every", type=float, default=300.0, help="seconds between printed status tables")
+    action = parser.add_mutually_exclusive_group()
+    action.add_argument("--status", action="store_true", help="print the status table and exit")
+    action.add_argument("--pack", action="store_true", help="copy final models / latest checkpoints to the pack folder")
+    action.add_argument("--dry-run", action="store_true", help="print each run's training command and exit")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        plan = read_plan(args.plan, args.log_folder)
+        if args.status:
+            restore(plan)
+            print(status_table(plan, {}))
+        elif args.pack:
+            packed = pack(plan)
+            print(f"Packed {len(packed)} runs into {plan.pack_folder}")
+        elif args.dry_run:
+            for job in plan.jobs:
+                print(" ".join(job.command()[1:]))
+        else:
+            states = run_campaign(plan, args.jobs, report_every_s=args.report_every)
+            return 1 if "failed" in states.values() else 0
+    except (ValueError, FileNotFoundError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

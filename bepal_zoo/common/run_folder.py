@@ -1,0 +1,235 @@
+"""Resumable run folders: atomic saves, the latest checkpoint, the run's record of settings and code.
+
+``python -m bepal_zoo.train ... --run-folder DIR`` trains into ``DIR``; called again on the same folder it
+continues from the newest ``rl_model_<steps>_steps.zip``, keeping ``evaluations.npz`` and ``progress.csv``
+up to that step, so a run killed at any moment (``kill -9``, a machine that goes away) loses only the steps
+since its last checkpoint and keeps one continuous curve. Every file is written to a temporary name and
+renamed (``os.replace`` is atomic on POSIX), so a kill never leaves a truncated file under a final name.
+
+The folder records what it was started with (``<env>/config.yml``: the hyperparameters; ``code.yml``: a
+fingerprint of the modules that shape learning) and refuses to continue if either changed, naming what.
+``status.json`` holds the run's progress (steps, env-steps/s, finished), for ``bepal_zoo.campaign``.
+"""
+
+from __future__ import annotations
+
+import ast
+import contextlib
+import csv
+import fcntl
+import hashlib
+import io
+import json
+import os
+import re
+import tempfile
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import yaml
+from stable_baselines3.common.logger import CSVOutputFormat
+
+import bepal_envs
+
+CHECKPOINT_PATTERN = re.compile(r"rl_model_(\d+)_steps\.zip")
+STATUS_FILE, CODE_FILE, LOCK_FILE = "status.json", "code.yml", ".lock"
+
+# What shapes learning: the algorithm, its common parts, the zoo's settings plumbing and the simulators.
+_ZOO = Path(__file__).resolve().parent.parent
+_ENVS = Path(bepal_envs.__file__).resolve().parent
+LEARNING_CODE = (_ZOO / "bepal", _ZOO / "common", _ZOO / "exp_manager.py", _ZOO / "utils.py", _ENVS)
+
+
+# ----------------------------------------------------------------------------------------- atomic writes
+@contextlib.contextmanager
+def atomic_open(path: str, mode: str = "wb") -> Iterator[IO[Any]]:
+    """A file object whose content appears under ``path`` only once it is complete (temp file + rename)."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode) as file:
+            yield file
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(tmp)
+        raise
+
+
+def atomic_save_model(model: Any, path: str) -> str:
+    """``model.save`` to ``path`` (``.zip`` added as SB3 does) through a temporary file; returns the path."""
+    path = path if path.endswith(".zip") else f"{path}.zip"
+    buffer = io.BytesIO()
+    model.save(buffer)
+    with atomic_open(path) as file:
+        file.write(buffer.getvalue())
+    return path
+
+
+def compact_model(source: str, target: str) -> None:
+    """Copy a saved model without its optimizer state (two thirds of the file): it plays and evaluates the
+    same; training it further starts the optimizer afresh."""
+    with zipfile.ZipFile(source) as zin, atomic_open(target) as file, zipfile.ZipFile(file, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            if item.filename != "policy.optimizer.pth":
+                zout.writestr(item, zin.read(item.filename))
+
+
+def atomic_savez(path: str, **arrays: np.ndarray) -> None:
+    with atomic_open(path) as file:
+        np.savez(file, **arrays)  # type: ignore[arg-type]
+
+
+def write_status(folder: str, **status: Any) -> None:
+    with atomic_open(os.path.join(folder, STATUS_FILE), "w") as file:
+        json.dump(status, file, indent=1)
+
+
+def read_status(folder: str) -> dict[str, Any]:
+    try:
+        with open(os.path.join(folder, STATUS_FILE)) as file:
+            return dict(json.load(file))
+    except (FileNotFoundError, json.JSONDecodeError):
+        return {}
+
+
+# ------------------------------------------------------------------------------------------ checkpoints
+def checkpoints(folder: str) -> list[tuple[int, str]]:
+    """``(steps, path)`` of every ``rl_model_<steps>_steps.zip`` in ``folder``, oldest first."""
+    if not os.path.isdir(folder):
+        return []
+    found = [
+        (int(m.group(1)), os.path.join(folder, name))
+        for name in os.listdir(folder)
+        if (m := CHECKPOINT_PATTERN.fullmatch(name))
+    ]
+    return sorted(found)
+
+
+def latest_checkpoint(folder: str) -> tuple[int, str] | None:
+    found = checkpoints(folder)
+    return found[-1] if found else None
+
+
+def load_evaluations(folder: str, until: int | None = None) -> dict[str, list[Any]]:
+    """``evaluations.npz`` of ``folder`` as :class:`TeamEvalCallback` history lists, cut to steps <= ``until``."""
+    path = os.path.join(folder, "evaluations.npz")
+    if not os.path.isfile(path):
+        return {"timesteps": []}
+    with np.load(path) as data:
+        arrays = {key: data[key] for key in data.files}
+    keep = arrays["timesteps"] <= (np.inf if until is None else until)
+    names = {"results": "r", "ep_lengths": "l"}
+    return {names.get(key, key): list(values[keep]) for key, values in arrays.items()}
+
+
+def truncate_progress(path: str, until: int) -> None:
+    """Drop the rows of ``progress.csv`` logged after step ``until`` (they belong to the lost steps)."""
+    if not os.path.isfile(path):
+        return
+    with open(path, newline="") as file:
+        rows = list(csv.reader(file))
+    if not rows:
+        return
+    header, body = rows[0], rows[1:]
+    column = header.index("time/total_timesteps") if "time/total_timesteps" in header else None
+    if column is not None:
+        body = [row for row in body if row[column] == "" or float(row[column]) <= until]
+    with atomic_open(path, "w") as file:
+        csv.writer(file, lineterminator="\n").writerows([header, *body])
+
+
+class AppendingCSVOutputFormat(CSVOutputFormat):
+    """SB3's CSV log, continued: rows are appended to an existing file under its header."""
+
+    def __init__(self, filename: str) -> None:
+        if not os.path.isfile(filename) or os.path.getsize(filename) == 0:
+            super().__init__(filename)
+            return
+        self.file = open(filename, "r+")
+        self.keys = self.file.readline().rstrip("\n").split(",")
+        self.file.seek(0, os.SEEK_END)
+        self.separator, self.quotechar = ",", '"'
+
+
+# ------------------------------------------------------------------------------------- what was started
+def code_fingerprint(paths: tuple[Path, ...] = LEARNING_CODE) -> dict[str, str]:
+    """``{module path: hash}`` of the learning code, from its syntax tree without docstrings: comments,
+    formatting and docstrings may change under a running campaign, code may not."""
+    files = sorted(f for p in paths for f in ([p] if p.is_file() else p.rglob("*.py")))
+    return {_module_name(f): _tree_hash(f) for f in files}
+
+
+def _module_name(path: Path) -> str:
+    for root in (_ZOO, _ENVS):
+        if path.is_relative_to(root):
+            return str(Path(root.name) / path.relative_to(root))
+    return str(path)
+
+
+def _tree_hash(path: Path) -> str:
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+            if isinstance(body[0].value.value, str):
+                node.body = body[1:] or [ast.Pass()]  # type: ignore[attr-defined]
+    return hashlib.sha256(ast.dump(tree).encode()).hexdigest()[:16]
+
+
+def differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
+    """Human-readable differences between two nested mappings: ``key: old -> new``."""
+    out = []
+    for key in sorted(set(old) | set(new), key=str):
+        a, b = old.get(key, "<absent>"), new.get(key, "<absent>")
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += differences(a, b, f"{prefix}{key}.")
+        elif a != b:
+            out.append(f"{prefix}{key}: {a!r} -> {b!r}")
+    return out
+
+
+def check_unchanged(
+    folder: str, config_path: str, config: dict[str, Any], code: dict[str, str], may_change: tuple[str, ...] = ("n_timesteps",)
+) -> None:
+    """Raise if the run in ``folder`` was started with other settings (``config``) or learning ``code``.
+
+    :param may_change: settings a continued run may change (its length: a finished run can be extended)
+    """
+    problems = []
+    if os.path.isfile(config_path):
+        with open(config_path) as file:
+            old = {k: v for k, v in (yaml.safe_load(file) or {}).items() if k not in may_change}
+        problems += [f"setting {d}" for d in differences(old, {k: v for k, v in config.items() if k not in may_change})]
+    code_path = os.path.join(folder, CODE_FILE)
+    if os.path.isfile(code_path):
+        with open(code_path) as file:
+            old_code = yaml.safe_load(file) or {}
+        problems += [
+            f"code {name} changed" for name in sorted(set(old_code) | set(code)) if old_code.get(name) != code.get(name)
+        ]
+    if problems:
+        raise ValueError(f"Run {folder} was started otherwise; refusing to continue it: {'; '.join(problems)}")
+
+
+def save_code_fingerprint(folder: str, code: dict[str, str]) -> None:
+    with atomic_open(os.path.join(folder, CODE_FILE), "w") as file:
+        yaml.safe_dump(code, file)
+
+
+@contextlib.contextmanager
+def run_lock(folder: str) -> Iterator[None]:
+    """Hold ``folder``'s lock while training: a second process on the same run fails at once."""
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, LOCK_FILE), "w") as file:
+        try:
+            fcntl.flock(file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RuntimeError(f"Run {folder} is being trained by another process") from None
+        yield

@@ -1,0 +1,30 @@
+# The Predator-Prey zoo: the four Table 1 algorithms on the paper's three Predator-Prey settings, 3 seeds,
+# 2M env-steps each, with the settings of hyperparams/<algo>.yml (each BEPAL preset and its baseline share
+# every setting but the belief loss). python -m bepal_zoo.campaign campaigns/pp.yml --jobs 2
+# The pp-obstacles agents are also played on pp, pp-moving and pp-large (Table 3) by bepal_zoo.benchmark_table.
+name: pp-zoo
+log_folder: ~/bepal-runs/pp-zoo
+pack_folder: docs/results/pp-zoo/runs
+defaults:
+  seeds: [1, 2, 3]
+  n_timesteps: 2000000
+  save_freq: 250000
+  eval_freq: 50000
+  eval_episodes: 128
+  num_threads: 1
+runs:
+  - {algo: tarmac, env: pp}
+  - {algo: magic, env: pp}
+  - {algo: bepal, env: pp}
+  - {algo: bepal_graph, env: pp}
+  - {algo: tarmac, env: pp-obstacles}
+  - {algo: bepal, env: pp-obstacles}
+  - {algo: magic, env: pp-obstacles}
+  - {algo: bepal_graph, env: pp-obstacles}
+  - {algo: tarmac, env: pp-moving}
+  - {algo: bepal, env: pp-moving}
+  - {algo: magic, env: pp-moving}
+  - {algo: bepal_graph, env: pp-moving}
+  # extra baselines, as the budget allows
+  - {algo: ic3net, env: pp}
+  - {algo: commnet, env: pp}

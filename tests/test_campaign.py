@@ -1,0 +1,116 @@
+"""Campaigns: a plan's runs trained in parallel, killed with ``kill -9`` and continued, packed and restored."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from bepal_zoo import campaign
+from bepal_zoo.common import run_folder
+
+TINY = {"n_envs": 8, "batch_size": 4}
+
+
+def write_plan(tmp_path, runs, **defaults):
+    plan = {
+        "name": "tiny",
+        "log_folder": str(tmp_path / "runs"),
+        "pack_folder": str(tmp_path / "pack"),
+        "defaults": {
+            "seeds": [1],
+            "n_timesteps": 6400,
+            "save_freq": 960,
+            "eval_freq": 640,
+            "eval_episodes": 8,
+            "hyperparams": TINY,
+            **defaults,
+        },
+        "runs": runs,
+    }
+    path = tmp_path / "plan.yml"
+    path.write_text(yaml.safe_dump(plan))
+    return str(path)
+
+
+def wait_for(condition, timeout=120.0):
+    end = time.time() + timeout
+    while time.time() < end:
+        if condition():
+            return
+        time.sleep(0.2)
+    raise TimeoutError("condition not met")
+
+
+def alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as file:  # a zombie is dead
+        return file.read().split(")")[-1].split()[0] != "Z"
+
+
+def test_kill_9_mid_run_then_the_same_command_continues_every_run_with_one_curve(tmp_path):
+    plan_path = write_plan(tmp_path, [{"algo": "tarmac", "env": "pp", "seeds": [1, 2]}])
+    plan = campaign.read_plan(plan_path)
+    command = [sys.executable, "-m", "bepal_zoo.campaign", plan_path, "--jobs", "2"]
+    first = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    wait_for(lambda: all(run_folder.latest_checkpoint(job.folder) for job in plan.jobs))
+    pids = [run_folder.read_status(job.folder)["pid"] for job in plan.jobs]
+    os.kill(first.pid, signal.SIGKILL)
+    first.wait()
+    wait_for(lambda: not any(alive(pid) for pid in pids), timeout=10)  # the runs die with the campaign
+    assert not any(run_folder.read_status(job.folder)["finished"] for job in plan.jobs)
+
+    assert subprocess.run(command, capture_output=True, timeout=300).returncode == 0
+    for job in plan.jobs:
+        steps = list(np.load(os.path.join(job.folder, "evaluations.npz"))["timesteps"])
+        assert steps == list(range(640, 6401, 640))  # one continuous curve, every evaluation once
+        assert run_folder.read_status(job.folder)["finished"]
+    table = open(os.path.join(plan.log_folder, "status.md")).read()
+    assert "| tarmac/pp_1 | finished | 6,400 | 6,400 |" in table and "steps_to_capture" in table
+
+
+def test_finished_runs_are_not_retrained_changed_ones_are_refused_and_packs_restore(tmp_path, capsys):
+    plan_path = write_plan(tmp_path, [{"algo": "tarmac", "env": "pp"}], n_timesteps=1920)
+    plan = campaign.read_plan(plan_path)
+    assert campaign.main([plan_path, "--jobs", "1", "--report-every", "0"]) == 0
+    (job,) = plan.jobs
+    stamp = os.path.getmtime(os.path.join(job.folder, "pp.zip"))
+    assert campaign.main([plan_path]) == 0
+    assert os.path.getmtime(os.path.join(job.folder, "pp.zip")) == stamp
+    assert "1 of 1 runs finished, 0 to train" in capsys.readouterr().out
+
+    assert campaign.main([plan_path, "--pack"]) == 0
+    packed = os.path.join(tmp_path, "pack", "tarmac", "pp_1")
+    assert {"pp.zip", "evaluations.npz", "progress.csv", "status.json", "code.yml", "pp"} <= set(os.listdir(packed))
+
+    fresh = campaign.read_plan(plan_path, log_folder=str(tmp_path / "elsewhere"))  # a fresh machine
+    assert campaign.restore(fresh) == ["tarmac/pp_1"]
+    assert campaign.job_progress(fresh.jobs[0])["finished"]
+
+    changed = write_plan(
+        tmp_path, [{"algo": "tarmac", "env": "pp", "hyperparams": {**TINY, "ent_coef": 0.05}}], n_timesteps=3200
+    )
+    assert campaign.main([changed, "--jobs", "1"]) == 1
+    out = capsys.readouterr().out
+    assert "tarmac/pp_1: failed" in out and "setting ent_coef: 0.01 -> 0.05" in out
+
+
+@pytest.mark.parametrize(
+    ("runs", "message"),
+    [
+        ([{"algo": "ppo", "env": "pp"}], "Unknown algo of run 0 'ppo'"),
+        ([{"algo": "bepal", "env": "pp", "lr": 1}], "Unknown key in run 0"),
+        ([{"algo": "bepal", "env": "pp"}, {"algo": "bepal", "env": "pp"}], "lists these runs twice"),
+        ([{"env": "pp"}], "has no 'algo'"),
+    ],
+)
+def test_bad_plans_fail_with_one_line_naming_the_problem(tmp_path, runs, message, capsys):
+    assert campaign.main([write_plan(tmp_path, runs), "--status"]) == 2
+    assert message in capsys.readouterr().err
