@@ -1,0 +1,584 @@
+"""The scored zoo page, ``benchmark.md``: fresh evaluations of every finished run, statistics over seeds.
+
+python -m bepal_zoo.benchmark_table -f ~/bepal-runs/pp-zoo -o benchmark.md --out-dir docs/results/pp-zoo
+python -m bepal_zoo.benchmark_table -f docs/results/pp-zoo/runs --n-episodes 256 --transfer-from pp-obstacles
+
+Every finished run under ``-f`` (``<folder>/<label>/<env>_<N>/`` with the final ``<env>.zip``; the label is
+the algo unless a campaign plan named it otherwise) is played afresh on ``--n-episodes`` episodes (default
+256) of games seeded with ``--seed`` (default 1,000,000: training used the run's seed and seed + 10,000,
+so these games were never trained or evaluated on), with sampled actions, as the paper reports, and with
+greedy ones. The same games serve every run, so runs are compared on the same episodes. Results are kept
+in ``<run>/fresh_evaluations.json`` (keyed by the model's hash and the protocol), so the page is rebuilt
+without replaying what has not changed.
+
+A run's score is its mean of the env's metric over the episodes; over seeds the page gives the mean and
+the interquartile mean (IQM) with 95 % stratified-bootstrap intervals (rliable; with 3 seeds the IQM
+equals the mean, and an interval from 3 values is wide: read it as such), and for each Table 1 pair
+(BEPAL-Broadcast vs TarMAC, BEPAL-GraphComm vs MAGIC) the probability that the BEPAL method improves on its
+baseline, P(X > Y) over seeds, with its interval. Writes ``-o`` (Markdown), and into ``--out-dir``:
+``scores.csv`` (a row per run), ``table1.md`` / ``table1.csv`` (the paper's layout, its values beside ours),
+``curves.png`` (Figure 2 style: per env, the IQM over seeds of every evaluation with a bootstrap band) and,
+with ``--transfer-from ENV``, ``table3.md`` / ``.csv`` (that env's models played on ``--transfer-to``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import glob
+import hashlib
+import json
+import os
+import sys
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, cast
+
+import numpy as np
+import yaml
+from stable_baselines3.common.utils import set_random_seed
+
+from bepal_envs import get_spec, make_vec_env
+from bepal_zoo.bepal.bepal import BEPAL
+from bepal_zoo.bepal.policies import CommActorCriticPolicy
+from bepal_zoo.common.evaluation import evaluate_team_policy
+from bepal_zoo.common.run_folder import atomic_open, read_status
+from bepal_zoo.common.threads import set_num_threads
+from bepal_zoo.enjoy import run_env_kwargs
+from bepal_zoo.plots import ALGO_LABELS
+from bepal_zoo.transfer import check_obs, sensor_kwargs
+
+#: the paper's Table 1: {algo: {env id: value}} (steps to capture, success rate, RWARE reward)
+PAPER_TABLE1: dict[str, dict[str, float]] = {
+    "bepal": {
+        "pp": 17.65,
+        "pp-obstacles": 19.22,
+        "pp-moving": 20.85,
+        "tj-hard": 0.8332,
+        "tj-hard-add0.1": 0.6375,
+        "grf-3v1": 0.8627,
+        "rware": 14.11,
+    },
+    "tarmac": {
+        "pp": 39.15,
+        "pp-obstacles": 39.55,
+        "pp-moving": 38.93,
+        "tj-hard": 0.6624,
+        "tj-hard-add0.1": 0.1876,
+        "grf-3v1": 0.3080,
+        "rware": 0.04,
+    },
+    "bepal_graph": {
+        "pp": 18.87,
+        "pp-obstacles": 20.59,
+        "pp-moving": 24.29,
+        "tj-hard": 0.9200,
+        "tj-hard-add0.1": 0.8274,
+        "grf-3v1": 0.6322,
+        "rware": 13.27,
+    },
+    "magic": {
+        "pp": 25.39,
+        "pp-obstacles": 30.43,
+        "pp-moving": 32.15,
+        "tj-hard": 0.8557,
+        "tj-hard-add0.1": 0.4632,
+        "grf-3v1": 0.2048,
+        "rware": 12.29,
+    },
+}
+TABLE1_ENVS = ("pp", "pp-obstacles", "pp-moving", "tj-hard", "tj-hard-add0.1", "grf-3v1", "rware")
+PAIRS = (("bepal", "tarmac"), ("bepal_graph", "magic"))
+#: the paper's Table 3 (BEPAL-Broadcast trained on pp-obstacles, "Transfer" row), by the env it is played on
+PAPER_TABLE3 = {"pp": 19.76, "pp-obstacles": 22.41, "pp-large": 54.62}
+EVAL_SEED = 1_000_000
+MODES = {"stochastic": False, "greedy": True}
+
+
+@dataclass(frozen=True)
+class Run:
+    label: str
+    algo: str
+    env: str
+    seed: int | None
+    folder: str
+    n_timesteps: int
+
+    @property
+    def model(self) -> str:
+        return os.path.join(self.folder, f"{self.env}.zip")
+
+
+def find_runs(folders: list[str], envs: list[str] | None = None) -> list[Run]:
+    """Every finished run (a final ``<env>.zip``, and ``status.json`` finished where there is one)."""
+    runs = []
+    for root in folders:
+        if not os.path.isdir(root):
+            raise FileNotFoundError(f"No folder {root!r} (-f: the root of the run folders)")
+        for model in sorted(glob.glob(os.path.join(glob.escape(root), "*", "*_[0-9]*", "*.zip"))):
+            folder, name = os.path.split(model)
+            env, label = name.removesuffix(".zip"), os.path.basename(os.path.dirname(folder))
+            if not os.path.basename(folder).startswith(f"{env}_") or (envs and env not in envs):
+                continue  # best_model.zip, checkpoints, other envs
+            status = read_status(folder)
+            if status and not status.get("finished"):
+                continue
+            config = _read_yaml(os.path.join(folder, env, "config.yml"))
+            args = _read_yaml(os.path.join(folder, env, "args.yml"))
+            steps = int(status.get("timesteps") or config.get("n_timesteps") or 0)
+            runs.append(Run(label, str(args.get("algo", label)), env, args.get("seed"), folder, steps))
+    return runs
+
+
+def _read_yaml(path: str) -> dict[str, Any]:
+    if not os.path.isfile(path):
+        return {}
+    with open(path) as file:
+        return dict(yaml.safe_load(file) or {})
+
+
+# ------------------------------------------------------------------------------------------ fresh evaluations
+def _file_hash(path: str) -> str:
+    with open(path, "rb") as file:
+        return hashlib.sha256(file.read()).hexdigest()[:16]
+
+
+def fresh_evaluation(
+    run: Run, eval_env: str, n_episodes: int, deterministic: bool, seed: int = EVAL_SEED, n_envs: int = 64
+) -> dict[str, np.ndarray]:
+    """Per-episode results of ``run``'s final model on ``eval_env`` (cached in ``fresh_evaluations.json``)."""
+    cache_path = os.path.join(run.folder, "fresh_evaluations.json")
+    cache = json.load(open(cache_path)) if os.path.isfile(cache_path) else {}
+    key = f"{eval_env}|{'greedy' if deterministic else 'stochastic'}|{n_episodes}|{seed}|{n_envs}|{_file_hash(run.model)}"
+    if key not in cache:
+        model = BEPAL.load(run.model, device="cpu")
+        kwargs = sensor_kwargs(run.env, run_env_kwargs(run.folder, run.env), eval_env)
+        env = make_vec_env(eval_env, min(n_envs, n_episodes), seed=seed, **kwargs)
+        try:
+            check_obs(model, env, f"{run.label} trained on {run.env}", eval_env)
+            set_random_seed(seed)
+            results = evaluate_team_policy(cast(CommActorCriticPolicy, model.policy), env, n_episodes, deterministic)
+        finally:
+            env.close()
+        cache = {k: v for k, v in cache.items() if not k.startswith(f"{eval_env}|{key.split('|')[1]}|")}  # stale ones
+        cache[key] = {name: np.round(values, 5).tolist() for name, values in results.items()}
+        with atomic_open(cache_path, "w") as file:
+            json.dump(cache, file)
+    return {name: np.asarray(values) for name, values in cache[key].items()}
+
+
+# ------------------------------------------------------------------------------------------ statistics
+def _rliable() -> tuple[Any, Any]:
+    try:
+        from rliable import library, metrics
+    except ImportError as error:
+        raise ImportError(f"bepal_zoo.benchmark_table needs rliable: pip install -e '.[benchmark]' ({error})") from error
+    # rliable 1.2 hands arch a RandomState the deprecated way; the warning is theirs, the draws are the same
+    warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+    return library, metrics
+
+
+def interval_estimates(
+    scores: dict[str, np.ndarray], reps: int, seed: int = 0
+) -> dict[str, dict[str, tuple[float, float, float]]]:
+    """``{name: {"mean"|"iqm": (point, low, high)}}`` over the runs of each ``scores[name]`` (1-D, a value per
+    seed), with 95 % stratified-bootstrap intervals (rliable)."""
+    rly, metrics = _rliable()
+
+    def aggregates(x: np.ndarray) -> np.ndarray:
+        return np.array([metrics.aggregate_mean(x), metrics.aggregate_iqm(x)])
+
+    matrices = {name: np.asarray(values, dtype=float)[:, None] for name, values in scores.items()}
+    points, intervals = rly.get_interval_estimates(matrices, aggregates, reps=reps, random_state=np.random.RandomState(seed))
+    return {
+        name: {
+            stat: (float(points[name][i]), float(intervals[name][0, i]), float(intervals[name][1, i]))
+            for i, stat in enumerate(("mean", "iqm"))
+        }
+        for name in matrices
+    }
+
+
+def probability_of_improvement(
+    x: np.ndarray, y: np.ndarray, higher_is_better: bool, reps: int, seed: int = 0
+) -> tuple[float, float, float]:
+    """P(a seed of X scores better than a seed of Y) with its 95 % stratified-bootstrap interval (rliable)."""
+    rly, metrics = _rliable()
+    sign = 1.0 if higher_is_better else -1.0
+    pair = {"x,y": (sign * np.asarray(x, float)[:, None], sign * np.asarray(y, float)[:, None])}
+    points, intervals = rly.get_interval_estimates(
+        pair, metrics.probability_of_improvement, reps=reps, random_state=np.random.RandomState(seed)
+    )
+    return float(points["x,y"]), float(intervals["x,y"][0, 0]), float(intervals["x,y"][1, 0])
+
+
+def iqm_curve(values: np.ndarray, reps: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """IQM over seeds at every evaluation, with a 95 % bootstrap band; ``values`` (n_seeds, n_evaluations)."""
+    rly, metrics = _rliable()
+
+    def per_step(x: np.ndarray) -> np.ndarray:  # x: (n_seeds, 1, n_evaluations)
+        return np.array([metrics.aggregate_iqm(x[..., t]) for t in range(x.shape[-1])])
+
+    points, intervals = rly.get_interval_estimates(
+        {"c": values[:, None, :]}, per_step, reps=reps, random_state=np.random.RandomState(seed)
+    )
+    return points["c"], intervals["c"][0], intervals["c"][1]
+
+
+# ------------------------------------------------------------------------------------------ the page
+def _rank(order: Any, name: str) -> int:
+    """Position of ``name`` in ``order`` (the paper's order of envs or algos); unknown names come last."""
+    names = list(order)
+    return names.index(name) if name in names else len(names)
+
+
+def _fmt(value: float | None, digits: int) -> str:
+    return "-" if value is None or not np.isfinite(value) else f"{value:.{digits}f}"
+
+
+def _digits(env: str) -> int:
+    return 2 if get_spec(env).game.score[0] == "steps_to_capture" else 3
+
+
+def _ci(stat: tuple[float, float, float], digits: int) -> str:
+    return f"{_fmt(stat[0], digits)} [{_fmt(stat[1], digits)}, {_fmt(stat[2], digits)}]"
+
+
+@dataclass
+class Cell:
+    """One (label, env) row: the runs, their scores per mode and the statistics."""
+
+    label: str
+    algo: str
+    env: str
+    runs: list[Run]
+    scores: dict[str, np.ndarray]  # mode -> a score per run
+    stats: dict[str, dict[str, tuple[float, float, float]]]  # mode -> mean / iqm
+
+
+def score_cells(
+    runs: list[Run], n_episodes: int, reps: int, seed: int = EVAL_SEED, progress: Callable[[str], None] = print
+) -> list[Cell]:
+    groups: dict[tuple[str, str], list[Run]] = {}
+    for run in runs:
+        groups.setdefault((run.label, run.env), []).append(run)
+    cells = []
+    for (label, env), members in sorted(
+        groups.items(), key=lambda item: (_rank(TABLE1_ENVS, item[0][1]), _rank(ALGO_LABELS, item[0][0]), item[0])
+    ):
+        metric = get_spec(env).game.score[0]
+        scores = {}
+        for mode, deterministic in MODES.items():
+            values = []
+            for run in members:
+                progress(f"{mode} evaluation of {run.folder} ({n_episodes} episodes)")
+                values.append(float(fresh_evaluation(run, env, n_episodes, deterministic, seed)[metric].mean()))
+            scores[mode] = np.asarray(values)
+        stats = {mode: interval_estimates({"s": s}, reps)["s"] for mode, s in scores.items()}
+        cells.append(Cell(label, members[0].algo, env, members, scores, stats))
+    return cells
+
+
+def runs_table(cells: list[Cell]) -> list[str]:
+    lines = [
+        "| algo | env | env-steps | seeds | metric | IQM [95 % CI] | mean [95 % CI] | greedy IQM [95 % CI] | paper |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in cells:
+        d, metric = _digits(c.env), get_spec(c.env).game.score[0]
+        paper = PAPER_TABLE1.get(c.algo, {}).get(c.env) if c.label == c.algo else None
+        steps = sorted({r.n_timesteps for r in c.runs})
+        lines.append(
+            f"| {c.label} | {c.env} | {'/'.join(f'{s / 1e6:g}M' for s in steps)} | {len(c.runs)} | {metric} | "
+            f"{_ci(c.stats['stochastic']['iqm'], d)} | {_ci(c.stats['stochastic']['mean'], d)} | "
+            f"{_ci(c.stats['greedy']['iqm'], d)} | {_fmt(paper, d) if paper is not None else '-'} |"
+        )
+    return lines
+
+
+def improvements(cells: list[Cell], reps: int) -> list[dict[str, Any]]:
+    """Per Table 1 pair and env with both: the mean advantage and P(improvement) of the BEPAL method."""
+    by_key = {(c.label, c.env): c for c in cells}
+    out = []
+    for bepal, baseline in PAIRS:
+        for env in dict.fromkeys(c.env for c in cells):
+            if (bepal, env) not in by_key or (baseline, env) not in by_key:
+                continue
+            higher = bool(get_spec(env).game.score[1])
+            x, y = by_key[bepal, env].scores["stochastic"], by_key[baseline, env].scores["stochastic"]
+            sign = 1.0 if higher else -1.0
+            paper = None
+            if env in PAPER_TABLE1.get(bepal, {}):
+                paper = sign * (PAPER_TABLE1[bepal][env] - PAPER_TABLE1[baseline][env])
+            out.append(
+                {
+                    "pair": f"{bepal} vs {baseline}",
+                    "env": env,
+                    "advantage": sign * (x.mean() - y.mean()),
+                    "paper_advantage": paper,
+                    "poi": probability_of_improvement(x, y, higher, reps),
+                    "seeds": (len(x), len(y)),
+                }
+            )
+    return out
+
+
+def improvement_table(rows: list[dict[str, Any]]) -> list[str]:
+    lines = [
+        "| pair | env | seeds | advantage (ours) | advantage (paper) | P(BEPAL better) [95 % CI] | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        d = _digits(row["env"])
+        p, low, high = row["poi"]
+        verdict = "BEPAL better" if low > 0.5 else "baseline better" if high < 0.5 else "not resolved by these seeds"
+        lines.append(
+            f"| {row['pair']} | {row['env']} | {row['seeds'][0]} + {row['seeds'][1]} | {_fmt(row['advantage'], d)} | "
+            f"{_fmt(row['paper_advantage'], d)} | {p:.2f} [{low:.2f}, {high:.2f}] | {verdict} |"
+        )
+    return lines
+
+
+def table1(cells: list[Cell], rows: list[dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
+    """The paper's Table 1 layout, ours (IQM [CI]) beside the paper's value; and the same as CSV rows."""
+    by_key = {(c.label, c.env): c for c in cells}
+    envs = [e for e in TABLE1_ENVS if any(c.env == e for c in cells)]
+    poi = {(r["pair"].split(" vs ")[0], r["env"]): r for r in rows}
+    md = ["| method | " + " | ".join(envs) + " |", "|---|" + "---|" * len(envs)]
+    records: list[list[Any]] = []
+    for bepal, baseline in PAIRS:
+        for algo in (bepal, baseline):
+            line = []
+            for env in envs:
+                d, paper = _digits(env), PAPER_TABLE1[algo].get(env)
+                cell = by_key.get((algo, env))
+                if cell is None:
+                    line.append(f"n/a ({_fmt(paper, d)})")
+                    records.append([ALGO_LABELS[algo], env, "", "", "", "", 0, paper])
+                    continue
+                iqm, mean = cell.stats["stochastic"]["iqm"], cell.stats["stochastic"]["mean"]
+                line.append(f"{_ci(iqm, d)} ({_fmt(paper, d)})")
+                records.append([ALGO_LABELS[algo], env, mean[0], iqm[0], iqm[1], iqm[2], len(cell.runs), paper])
+            md.append(f"| {ALGO_LABELS[algo]} | " + " | ".join(line) + " |")
+        line = []
+        for env in envs:
+            row = poi.get((bepal, env))
+            if row is None:
+                line.append("n/a")
+                continue
+            d = _digits(env)
+            line.append(f"{_fmt(row['advantage'], d)} ({_fmt(row['paper_advantage'], d)}), P = {row['poi'][0]:.2f}")
+            records.append(
+                [
+                    f"Improvement ({ALGO_LABELS[bepal]})",
+                    env,
+                    row["advantage"],
+                    "",
+                    row["poi"][1],
+                    row["poi"][2],
+                    min(row["seeds"]),
+                    row["paper_advantage"],
+                ]
+            )
+        md.append("| *Improvement* | " + " | ".join(line) + " |")
+    return md, records
+
+
+def transfer_table(
+    runs: list[Run], source: str, targets: list[str], n_episodes: int, reps: int, progress: Callable[[str], None] = print
+) -> tuple[list[str], list[list[Any]]]:
+    """Table 3: the ``source`` env's models of every label played on each of ``targets``."""
+    labels = sorted({r.label for r in runs if r.env == source}, key=lambda name: (_rank(ALGO_LABELS, name), name))
+    md = [f"| trained on {source}, played on | " + " | ".join(targets) + " |", "|---|" + "---|" * len(targets)]
+    md.append("| paper (BEPAL-Broadcast, Transfer) | " + " | ".join(_fmt(PAPER_TABLE3.get(t), 2) for t in targets) + " |")
+    records: list[list[Any]] = []
+    for label in labels:
+        members = [r for r in runs if r.env == source and r.label == label]
+        line = []
+        for target in targets:
+            metric = get_spec(target).game.score[0]
+            values = []
+            for run in members:
+                progress(f"transfer evaluation of {run.folder} on {target}")
+                values.append(float(fresh_evaluation(run, target, n_episodes, False)[metric].mean()))
+            stat = interval_estimates({"s": np.asarray(values)}, reps)["s"]["iqm"]
+            line.append(_ci(stat, 2))
+            records.append([label, source, target, stat[0], stat[1], stat[2], len(values), PAPER_TABLE3.get(target)])
+        md.append(f"| {label} ({len(members)} seeds) | " + " | ".join(line) + " |")
+    return md, records
+
+
+def plot_curves(cells: list[Cell], path: str, reps: int) -> None:
+    """Figure 2 style: per env, each label's IQM over seeds of every evaluation, 95 % bootstrap band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from bepal_zoo.plots.curves import steps_label
+    from bepal_zoo.plots.learning_curves import read_curve
+
+    envs = list(dict.fromkeys(c.env for c in cells))
+    figure, axes = plt.subplots(1, len(envs), figsize=(4.2 * len(envs), 3.4), squeeze=False)
+    for ax, env in zip(axes[0], envs, strict=True):
+        metric = get_spec(env).game.score[0]
+        for cell in (c for c in cells if c.env == env):
+            curves = [read_curve(r.folder, metric) for r in cell.runs]
+            steps = curves[0][0]
+            for s, _ in curves[1:]:
+                steps = np.intersect1d(steps, s)
+            values = np.stack([v[np.isin(s, steps)] for s, v in curves])
+            point, low, high = iqm_curve(values, reps)
+            name = ALGO_LABELS.get(cell.label, cell.label)
+            ax.plot(steps, point, label=f"{name} ({len(curves)})")
+            ax.fill_between(steps, low, high, alpha=0.2)
+        ax.set_title(env)
+        ax.set_xlabel("env-steps")
+        ax.set_ylabel(metric.replace("_", " "))
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: steps_label(x)))
+        ax.legend(fontsize=8)
+    figure.suptitle("IQM over seeds with 95 % bootstrap band (training evaluations)", fontsize=10)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def write_csv(path: str, header: list[str], rows: list[list[Any]]) -> None:
+    with atomic_open(path, "w") as file:
+        writer = csv.writer(file, lineterminator="\n")
+        writer.writerow(header)
+        writer.writerows(rows)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("-f", "--folder", nargs="+", required=True, help="roots of run folders (<label>/<env>_<N>/)")
+    parser.add_argument("--envs", nargs="+", default=None, help="only these env ids")
+    parser.add_argument("--n-episodes", type=int, default=256, help="episodes of each fresh evaluation (>= 256 advised)")
+    parser.add_argument("--seed", type=int, default=EVAL_SEED, help="seed of the evaluation games (never a training seed)")
+    parser.add_argument("--reps", type=int, default=20_000, help="bootstrap replications")
+    parser.add_argument("--transfer-from", default=None, help="env whose models are also played on --transfer-to (Table 3)")
+    parser.add_argument("--transfer-to", nargs="+", default=["pp", "pp-obstacles", "pp-moving", "pp-large"])
+    parser.add_argument("-o", "--output", default="benchmark.md", help="the Markdown page")
+    parser.add_argument("--out-dir", default=None, help="scores.csv, table1.*, table3.*, curves.png (default: next to -o)")
+    parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.n_episodes < 1:
+            raise ValueError(f"--n-episodes must be >= 1, got {args.n_episodes}")
+        for env in [*(args.envs or []), *([args.transfer_from] if args.transfer_from else []), *args.transfer_to]:
+            get_spec(env)
+        set_num_threads(args.num_threads)
+        runs = find_runs(args.folder, args.envs)
+        if not runs:
+            raise FileNotFoundError(f"No finished run (<label>/<env>_<N>/<env>.zip) under {', '.join(args.folder)}")
+        out_dir = args.out_dir or os.path.dirname(os.path.abspath(args.output))
+        os.makedirs(out_dir, exist_ok=True)
+        page = build_page(runs, args, out_dir)
+        with atomic_open(args.output, "w") as file:
+            file.write(page)
+        print(f"Wrote {args.output} and {out_dir}/")
+    except (ValueError, FileNotFoundError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
+    def progress(message: str) -> None:
+        print(message, file=sys.stderr)
+
+    cells = score_cells(runs, args.n_episodes, args.reps, args.seed, progress)
+    rows = improvements(cells, args.reps)
+    t1_md, t1_rows = table1(cells, rows)
+    rel = os.path.relpath(out_dir, os.path.dirname(os.path.abspath(args.output)))
+    write_csv(
+        os.path.join(out_dir, "table1.csv"),
+        ["method", "env", "mean", "iqm", "iqm_ci_low", "iqm_ci_high", "seeds", "paper"],
+        t1_rows,
+    )
+    with atomic_open(os.path.join(out_dir, "table1.md"), "w") as file:
+        file.write("\n".join(t1_md) + "\n")
+    write_csv(
+        os.path.join(out_dir, "scores.csv"),
+        ["label", "algo", "env", "seed", "env_steps", "stochastic", "greedy", "folder"],
+        [
+            [
+                c.label,
+                c.algo,
+                c.env,
+                r.seed,
+                r.n_timesteps,
+                c.scores["stochastic"][i],
+                c.scores["greedy"][i],
+                os.path.relpath(r.folder, out_dir),
+            ]
+            for c in cells
+            for i, r in enumerate(c.runs)
+        ],
+    )
+    plot_curves(cells, os.path.join(out_dir, "curves.png"), min(args.reps, 2000))
+    lines = [
+        "# Benchmark",
+        "",
+        "Zoo agents scored as the paper reports them and as rliable advises. Every row: the final models of",
+        f"its seeds, each played afresh on {args.n_episodes} episodes of games no run trained or evaluated on",
+        f"(seed {args.seed:,}), sampled actions unless marked greedy. Over seeds: IQM and mean with 95 %",
+        "stratified-bootstrap intervals (rliable). With 3 seeds the IQM is the mean and the intervals are",
+        'crude; "not resolved" means the interval of P(BEPAL better) holds 0.5. Predator-Prey: steps to',
+        "capture, lower is better (40 = never; 80 on pp-large). Rebuild with",
+        "`python -m bepal_zoo.benchmark_table " + " ".join(_argv_for_page(args)) + "`.",
+        "",
+        "## Runs",
+        "",
+        *runs_table(cells),
+        "",
+        "## BEPAL against its baseline",
+        "",
+        "Advantage: the BEPAL method's mean minus its baseline's, signed so that positive favours BEPAL.",
+        "",
+        *improvement_table(rows),
+        "",
+        "## Table 1 layout",
+        "",
+        "Ours: IQM [95 % CI] over seeds; in brackets, the paper's value.",
+        "",
+        *t1_md,
+        "",
+        f"![curves]({rel}/curves.png)",
+        "",
+    ]
+    if args.transfer_from:
+        t3_md, t3_rows = transfer_table(runs, args.transfer_from, args.transfer_to, args.n_episodes, args.reps, progress)
+        write_csv(
+            os.path.join(out_dir, "table3.csv"),
+            ["label", "trained_on", "played_on", "iqm", "iqm_ci_low", "iqm_ci_high", "seeds", "paper"],
+            t3_rows,
+        )
+        with atomic_open(os.path.join(out_dir, "table3.md"), "w") as file:
+            file.write("\n".join(t3_md) + "\n")
+        lines += [
+            "## Transfer (Table 3 layout)",
+            "",
+            f"The {args.transfer_from} models played on other maps (steps to capture, IQM [95 % CI] over seeds).",
+            "",
+            *t3_md,
+            "",
+        ]
+    return "\n".join(lines)
+
+
+def _argv_for_page(args: argparse.Namespace) -> list[str]:
+    argv = ["-f", *args.folder, "-o", args.output, "--n-episodes", str(args.n_episodes)]
+    if args.transfer_from:
+        argv += ["--transfer-from", args.transfer_from]
+    return argv
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,102 @@
+"""The benchmark page: fresh evaluations of finished runs, rliable statistics, the paper's layouts."""
+
+import csv
+import os
+
+import numpy as np
+import pytest
+
+from bepal_zoo import benchmark_table
+from bepal_zoo.common import run_folder
+from bepal_zoo.train import train
+
+
+def test_statistics_come_from_rliable_with_the_metric_direction_respected():
+    stats = benchmark_table.interval_estimates({"a": np.array([1.0, 2.0, 3.0, 10.0])}, reps=500)["a"]
+    assert stats["mean"][0] == pytest.approx(4.0) and stats["iqm"][0] == pytest.approx(2.5)  # the middle half
+    low, high = stats["mean"][1:]
+    assert 1.0 <= low < 4.0 < high <= 10.0
+    fast, slow = np.array([18.0, 19.0, 20.0]), np.array([30.0, 31.0, 32.0])
+    assert benchmark_table.probability_of_improvement(fast, slow, higher_is_better=False, reps=500) == (1.0, 1.0, 1.0)
+    assert benchmark_table.probability_of_improvement(fast, slow, higher_is_better=True, reps=500)[0] == 0.0
+    point, low, high = benchmark_table.iqm_curve(np.array([[1.0, 5.0], [2.0, 6.0], [3.0, 7.0]]), reps=200)
+    assert point.tolist() == [2.0, 6.0] and (low <= point).all() and (high >= point).all()
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    for algo in ("tarmac", "bepal"):
+        for seed in (1, 2):
+            argv = [
+                "--algo",
+                algo,
+                "--env",
+                "pp",
+                "--seed",
+                str(seed),
+                "-n",
+                "640",
+                "--eval-freq",
+                "320",
+                "--eval-episodes",
+                "4",
+                "--verbose",
+                "0",
+                "--num-threads",
+                "1",
+                "--hyperparams",
+                "n_envs:8",
+                "batch_size:4",
+            ]
+            train([*argv, "--run-folder", str(root / algo / f"pp_{seed}")])
+    unfinished = root / "tarmac" / "pp_3"  # a run still training is not scored
+    train([*argv[:5], "3", *argv[6:], "--run-folder", str(unfinished)])
+    run_folder.write_status(str(unfinished), timesteps=320, finished=False)
+    return root
+
+
+def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, tmp_path, monkeypatch):
+    page = tmp_path / "benchmark.md"
+    argv = [
+        "-f",
+        str(runs),
+        "-o",
+        str(page),
+        "--n-episodes",
+        "8",
+        "--reps",
+        "500",
+        "--transfer-from",
+        "pp",
+        "--transfer-to",
+        "pp",
+        "pp-large",
+    ]
+    assert benchmark_table.main(argv) == 0
+    text = page.read_text()
+    assert "| tarmac | pp | 0.00064M | 2 | steps_to_capture |" in text and "| bepal | pp |" in text
+    assert "| bepal vs tarmac | pp | 2 + 2 |" in text and "17.65" in text  # the paper's value beside ours
+    with open(tmp_path / "scores.csv") as file:
+        rows = list(csv.DictReader(file))
+    assert sorted((r["label"], r["seed"]) for r in rows) == [("bepal", "1"), ("bepal", "2"), ("tarmac", "1"), ("tarmac", "2")]
+    assert all(1 <= float(r["stochastic"]) <= 40 and 1 <= float(r["greedy"]) <= 40 for r in rows)
+    with open(tmp_path / "table1.csv") as file:
+        methods = [r["method"] for r in csv.DictReader(file)]
+    assert {"BEPAL-Broadcast", "TarMAC", "Improvement (BEPAL-Broadcast)"} <= set(methods)
+    assert "| tarmac (2 seeds) |" in (tmp_path / "table3.md").read_text()
+    assert os.path.getsize(tmp_path / "curves.png") > 5000
+
+    def no_replay(*_args, **_kwargs):
+        raise AssertionError("a cached evaluation was played again")
+
+    monkeypatch.setattr(benchmark_table, "evaluate_team_policy", no_replay)
+    assert benchmark_table.main(argv) == 0
+    assert page.read_text() == text  # the same page from the stored episodes
+
+
+def test_bad_arguments_give_one_line(tmp_path, capsys):
+    assert benchmark_table.main(["-f", str(tmp_path / "none"), "-o", str(tmp_path / "b.md")]) == 2
+    assert "No folder" in capsys.readouterr().err
+    assert benchmark_table.main(["-f", str(tmp_path), "--envs", "pp-huge"]) == 2
+    assert "pp-huge" in capsys.readouterr().err
