@@ -37,10 +37,18 @@ import bepal_envs
 CHECKPOINT_PATTERN = re.compile(r"rl_model_(\d+)_steps\.zip")
 STATUS_FILE, CODE_FILE, LOCK_FILE = "status.json", "code.yml", ".lock"
 
-# What shapes learning: the algorithm, its common parts, the zoo's settings plumbing and the simulators.
+# What shapes learning: the algorithm and policies, their networks, buffers and gradient exchange, the
+# settings plumbing (schedules, presets) and the simulators. Evaluation, logging and run-folder code may
+# change under a running campaign: they do not change what is learned.
 _ZOO = Path(__file__).resolve().parent.parent
 _ENVS = Path(bepal_envs.__file__).resolve().parent
-LEARNING_CODE = (_ZOO / "bepal", _ZOO / "common", _ZOO / "exp_manager.py", _ZOO / "utils.py", _ENVS)
+_COMMON = _ZOO / "common"
+LEARNING_CODE = (
+    _ZOO / "bepal",
+    *(_COMMON / name for name in ("belief.py", "buffers.py", "comm.py", "distributed.py")),
+    _ZOO / "utils.py",
+    _ENVS,
+)
 
 
 # ----------------------------------------------------------------------------------------- atomic writes
