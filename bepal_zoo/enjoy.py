@@ -32,7 +32,7 @@ from stable_baselines3.common.utils import set_random_seed
 from bepal_envs import list_envs, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.bepal.policies import CommActorCriticPolicy
-from bepal_zoo.common.evaluation import play_team_policy
+from bepal_zoo.common.evaluation import EpisodeQuota, play_team_policy
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.plots.learning_curves import run_folders
 from bepal_zoo.train import env_id
@@ -181,15 +181,12 @@ def play(model: BEPAL, env: Any, args: argparse.Namespace) -> tuple[dict[str, np
     episode = 1  # of game 0
     if text:
         print(f"episode {episode}  {env.render('ansi')}\n")
-    results: dict[str, list[float]] = {}
-    finished = steps = 0
+    quota = EpisodeQuota(args.n_episodes, env.num_envs)
+    steps = 0
     policy = cast(CommActorCriticPolicy, model.policy)
     for dones, infos in play_team_policy(policy, env, obs, args.deterministic):
         steps += 1
-        for i in np.flatnonzero(dones)[: args.n_episodes - finished]:
-            for key, value in infos[i]["episode"].items():
-                results.setdefault(key, []).append(value)
-            finished += 1
+        quota.add(dones, infos)
         if dones[0]:
             recording = False
             episode += 1
@@ -198,13 +195,13 @@ def play(model: BEPAL, env: Any, args: argparse.Namespace) -> tuple[dict[str, np
                 print(f"episode {episode - 1} done: {line}\n")
         if recording:
             frames.append(env.game.render_rgb(0))
-        if text and finished < args.n_episodes:
+        if text and not quota.full:
             print(f"episode {episode}  {env.render('ansi')}\n")
-        if (finished >= args.n_episodes and not recording) or (args.n_timesteps > 0 and steps >= args.n_timesteps):
+        if (quota.full and not recording) or (args.n_timesteps > 0 and steps >= args.n_timesteps):
             break
     if recording:
         print(f"Game 0's first episode did not end within -n {args.n_timesteps} steps: recorded its start", file=sys.stderr)
-    return {key: np.asarray(values, dtype=np.float64) for key, values in results.items()}, frames
+    return quota.results(), frames
 
 
 def enjoy(argv: list[str] | None = None) -> dict[str, np.ndarray]:

@@ -40,28 +40,48 @@ def play_team_policy(
         yield dones, infos
 
 
+class EpisodeQuota:
+    """Collects ``n_episodes`` finished episodes, each game its share (``n_episodes / n_envs``, as SB3's
+    ``evaluate_policy``): taking the first episodes to finish, whichever game they come from, would favour
+    short episodes."""
+
+    def __init__(self, n_episodes: int, n_envs: int) -> None:
+        if n_episodes < 1:
+            raise ValueError(f"n_eval_episodes must be >= 1, got {n_episodes}")
+        self.targets = np.array([(n_episodes + i) // n_envs for i in range(n_envs)])
+        self.counts = np.zeros(n_envs, dtype=int)
+        self.values: dict[str, list[float]] = {}
+
+    def add(self, dones: np.ndarray, infos: list[dict[str, Any]]) -> None:
+        for i in np.flatnonzero(dones & (self.counts < self.targets)):
+            for key, value in infos[i]["episode"].items():
+                self.values.setdefault(key, []).append(value)
+            self.counts[i] += 1
+
+    @property
+    def finished(self) -> int:
+        return int(self.counts.sum())
+
+    @property
+    def full(self) -> bool:
+        return bool((self.counts >= self.targets).all())
+
+    def results(self) -> dict[str, np.ndarray]:
+        """``{"r": team returns, "l": lengths, <metric>: values}``, in the order the episodes finished."""
+        return {key: np.asarray(values, dtype=np.float64) for key, values in self.values.items()}
+
+
 def evaluate_team_policy(
     policy: CommActorCriticPolicy, env: Any, n_eval_episodes: int = 64, deterministic: bool = False
 ) -> dict[str, np.ndarray]:
-    """Play ``n_eval_episodes`` episodes (all games of ``env`` in parallel) and report per-episode results.
-
-    Every game plays its share of the episodes (``n_eval_episodes / num_envs``, as SB3's ``evaluate_policy``):
-    counting the first episodes to finish, whichever game they come from, would favour short episodes.
+    """Play ``n_eval_episodes`` episodes (all games of ``env`` in parallel, each its share: :class:`EpisodeQuota`).
 
     :return: ``{"r": team returns, "l": lengths, <metric>: values}``, each of length ``n_eval_episodes``,
         taken in the order the episodes finished
     """
-    if n_eval_episodes < 1:
-        raise ValueError(f"n_eval_episodes must be >= 1, got {n_eval_episodes}")
-    n_envs = env.num_envs
-    targets = np.array([(n_eval_episodes + i) // n_envs for i in range(n_envs)])
-    counts = np.zeros(n_envs, dtype=int)
-    results: dict[str, list[float]] = {}
+    quota = EpisodeQuota(n_eval_episodes, env.num_envs)
     for dones, infos in play_team_policy(policy, env, env.reset(), deterministic):
-        for i in np.flatnonzero(dones & (counts < targets)):
-            for key, value in infos[i]["episode"].items():
-                results.setdefault(key, []).append(value)
-            counts[i] += 1
-        if (counts >= targets).all():
+        quota.add(dones, infos)
+        if quota.full:
             break
-    return {key: np.asarray(values, dtype=np.float64) for key, values in results.items()}
+    return quota.results()
