@@ -29,6 +29,7 @@ import glob
 import hashlib
 import json
 import os
+import shutil
 import sys
 import warnings
 from collections.abc import Callable
@@ -43,7 +44,7 @@ from bepal_envs import get_spec, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.bepal.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import evaluate_team_policy
-from bepal_zoo.common.run_folder import atomic_open, read_status
+from bepal_zoo.common.run_folder import atomic_open, compact_model, read_status
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.enjoy import run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
@@ -444,6 +445,78 @@ def plot_curves(cells: list[Cell], path: str, reps: int) -> None:
     plt.close(figure)
 
 
+# ------------------------------------------------------------------------------------------ shipping
+SHIPPED_FILES = ("evaluations.npz", "progress.csv", "fresh_evaluations.json")
+
+
+def median_run(cell: Cell) -> Run:
+    """The seed whose sampled-action score is the median (of an even count, the better of the middle two)."""
+    higher = bool(get_spec(cell.env).game.score[1])
+    order = np.argsort(-cell.scores["stochastic"] if higher else cell.scores["stochastic"], kind="stable")
+    return cell.runs[int(order[(len(order) - 1) // 2])]
+
+
+def ship(cells: list[Cell], zoo: str, min_seeds: int = 3) -> list[str]:
+    """Copy the median seed of every (algo, env) with ``min_seeds`` finished seeds into ``zoo`` as
+    ``<algo>/<env>_1/`` (the run-folder layout enjoy reads; the model without its optimizer state)."""
+    shipped = []
+    for cell in cells:
+        if cell.label != cell.algo or len(cell.runs) < min_seeds:
+            continue
+        run = median_run(cell)
+        target = os.path.join(zoo, cell.algo, f"{cell.env}_1")
+        shutil.rmtree(target, ignore_errors=True)
+        os.makedirs(target)
+        compact_model(run.model, os.path.join(target, f"{cell.env}.zip"))
+        for name in SHIPPED_FILES:
+            if os.path.isfile(os.path.join(run.folder, name)):
+                shutil.copy2(os.path.join(run.folder, name), target)
+        shutil.copytree(os.path.join(run.folder, cell.env), os.path.join(target, cell.env))
+        shipped.append(f"{cell.algo}/{cell.env} (seed {run.seed})")
+    return shipped
+
+
+def zoo_table(zoo: str, n_episodes: int, seed: int = EVAL_SEED, cells: list[Cell] | None = None) -> list[str]:
+    """A row per agent in ``zoo``: its own fresh evaluation (as the page's) and the page's interval over seeds."""
+    by_key = {(c.algo, c.env): c for c in cells or [] if c.label == c.algo}
+    lines = [
+        "| algo | env | env-steps | seed | metric | this agent (mean ± std) | greedy | IQM over seeds [95 % CI] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for run in find_runs([zoo]):
+        metric, d = get_spec(run.env).game.score[0], _digits(run.env)
+        sampled = fresh_evaluation(run, run.env, n_episodes, False, seed)[metric]
+        greedy = fresh_evaluation(run, run.env, n_episodes, True, seed)[metric]
+        cell = by_key.get((run.algo, run.env))
+        interval = f"{_ci(cell.stats['stochastic']['iqm'], d)} ({len(cell.runs)} seeds)" if cell else "-"
+        lines.append(
+            f"| {run.algo} | {run.env} | {run.n_timesteps / 1e6:g}M | {run.seed} | {metric} | "
+            f"{_fmt(sampled.mean(), d)} ± {_fmt(sampled.std(), d)} | {_fmt(greedy.mean(), d)} | {interval} |"
+        )
+    return lines
+
+
+def write_zoo_readme(zoo: str, table: list[str], n_episodes: int, seed: int) -> None:
+    text = [
+        "# bepal-trained-agents",
+        "",
+        "Zoo agents in the run-folder layout of `bepal_zoo.train` (`<algo>/<env>_1/<env>.zip`, `evaluations.npz`,",
+        "`progress.csv`, `<env>/config.yml`, `args.yml`, `command.txt`); `python -m bepal_zoo.enjoy --algo ALGO --env ENV`",
+        "plays one (this folder is its default). Where a campaign trained several seeds, the agent is the seed with the",
+        "median score; `benchmark.md` at the repository root has every seed's score and the comparisons. The models",
+        "carry no optimizer state (training one further with `-i` starts the optimizer afresh).",
+        "",
+        f"Scores: {n_episodes} fresh episodes (games seeded {seed:,}, never trained on), sampled actions unless",
+        "greedy; written by `python -m bepal_zoo.benchmark_table ... --ship bepal-trained-agents`.",
+        "Random play never catches the prey: 40 steps (80 on pp-large).",
+        "",
+        *table,
+        "",
+    ]
+    with atomic_open(os.path.join(zoo, "README.md"), "w") as file:
+        file.write("\n".join(text))
+
+
 def write_csv(path: str, header: list[str], rows: list[list[Any]]) -> None:
     with atomic_open(path, "w") as file:
         writer = csv.writer(file, lineterminator="\n")
@@ -463,6 +536,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-o", "--output", default="benchmark.md", help="the Markdown page")
     parser.add_argument("--out-dir", default=None, help="scores.csv, table1.*, table3.*, curves.png (default: next to -o)")
     parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads")
+    parser.add_argument("--ship", default=None, metavar="ZOO", help="copy each median seed into ZOO (bepal-trained-agents)")
+    parser.add_argument("--min-seeds", type=int, default=3, help="seeds an (algo, env) needs before it is shipped")
     return parser
 
 
@@ -553,6 +628,11 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         f"![curves]({rel}/curves.png)",
         "",
     ]
+    if args.ship:
+        os.makedirs(args.ship, exist_ok=True)
+        shipped = ship(cells, args.ship, args.min_seeds)
+        progress(f"Shipped into {args.ship}: {', '.join(shipped) or 'nothing (no algo and env with enough seeds)'}")
+        write_zoo_readme(args.ship, zoo_table(args.ship, args.n_episodes, args.seed, cells), args.n_episodes, args.seed)
     if args.transfer_from:
         t3_md, t3_rows = transfer_table(runs, args.transfer_from, args.transfer_to, args.n_episodes, args.reps, progress)
         write_csv(

@@ -5,9 +5,11 @@ import os
 
 import numpy as np
 import pytest
+import yaml
 
 from bepal_zoo import benchmark_table
 from bepal_zoo.common import run_folder
+from bepal_zoo.enjoy import enjoy
 from bepal_zoo.train import train
 
 
@@ -93,6 +95,23 @@ def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, t
     monkeypatch.setattr(benchmark_table, "evaluate_team_policy", no_replay)
     assert benchmark_table.main(argv) == 0
     assert page.read_text() == text  # the same page from the stored episodes
+
+
+def test_the_median_seed_is_shipped_and_plays_with_enjoy(runs, tmp_path):
+    zoo = tmp_path / "zoo"
+    argv = ["-f", str(runs), "-o", str(tmp_path / "b.md"), "--n-episodes", "8", "--reps", "200", "--ship", str(zoo)]
+    assert benchmark_table.main([*argv, "--min-seeds", "3"]) == 0
+    assert not (zoo / "tarmac").exists()  # 2 seeds are not enough for the default 3
+    assert benchmark_table.main([*argv, "--min-seeds", "2"]) == 0
+    with open(tmp_path / "scores.csv") as file:
+        scores = {(r["label"], r["seed"]): float(r["stochastic"]) for r in csv.DictReader(file)}
+    best_tarmac = min(("1", "2"), key=lambda seed: scores["tarmac", seed])  # of two, the better one
+    shipped_args = yaml.safe_load(open(zoo / "tarmac" / "pp_1" / "pp" / "args.yml"))
+    assert str(shipped_args["seed"]) == best_tarmac
+    readme = (zoo / "README.md").read_text()
+    assert "| tarmac | pp | 0.00064M |" in readme and "(2 seeds)" in readme
+    results = enjoy(["--algo", "tarmac", "--env", "pp", "-f", str(zoo), "--n-episodes", "4", "--n-envs", "4", "--no-render"])
+    assert len(results["steps_to_capture"]) == 4
 
 
 def test_bad_arguments_give_one_line(tmp_path, capsys):
