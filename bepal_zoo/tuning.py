@@ -57,7 +57,9 @@ def make_sampler(name: str, n_startup_trials: int, seed: int | None) -> BaseSamp
 
 def make_pruner(name: str, n_startup_trials: int, n_evaluations: int) -> BasePruner:
     if name == "median":
-        return MedianPruner(n_startup_trials=n_startup_trials, n_warmup_steps=n_evaluations // 3)
+        # evaluations are reported as steps 1, 2, ...: the first third of them is never pruned (Optuna
+        # prunes from step n_warmup_steps on), as early scores are all near the untrained level
+        return MedianPruner(n_startup_trials=n_startup_trials, n_warmup_steps=max(n_evaluations // 3, 1) + 1)
     if name == "halving":
         return SuccessiveHalvingPruner(min_resource=1, reduction_factor=4, min_early_stopping_rate=0)
     if name == "none":

@@ -17,6 +17,8 @@ runs:
   - {algo: magic, env: pp}
   - {algo: bepal, env: pp}
   - {algo: bepal_graph, env: pp}
+  # the belief weights before tuning, at the full budget (is the 500k study's choice better at 2M?)
+  - {algo: bepal, env: pp, label: bepal-defaults, hyperparams: {aux_coef: 1.0, vector_coef: 1.0, grid_coef: 0.05}}
   - {algo: tarmac, env: pp-obstacles}
   - {algo: bepal, env: pp-obstacles}
   - {algo: magic, env: pp-obstacles}

@@ -20,10 +20,13 @@ pp: &pp
   bptt_len: 10
   num_threads: 1
   policy_kwargs: {hidden_size: 64}
-  aux_coef: 1.0
-  vector_coef: 1.0
-  # the authors' 0.5 * vec (120 summed terms) vs 0.01/N * grid (1500 terms): 20:1 on mean-reduced losses
-  grid_coef: 0.05
+  # lambda, mu, nu: the best of a 13-trial Optuna study over the belief weights alone (500k env-steps,
+  # docs/results/pp-zoo/tuning/); pp-obstacles and pp-moving inherit them until their own studies run.
+  # The former defaults (1.0, 1.0, 0.05: the authors' 20:1 vector-to-grid ratio on mean-reduced losses)
+  # are trained beside them in campaigns/pp.yml (label bepal-defaults).
+  aux_coef: 0.148
+  vector_coef: 5.24
+  grid_coef: 0.0012
   grid_every: 8
   env_kwargs: {belief_grid: true}
 

@@ -13,6 +13,7 @@ import yaml
 
 from bepal_zoo.hyperparams_opt import convert_params, sample_params
 from bepal_zoo.train import train
+from bepal_zoo import tuning
 from bepal_zoo.tuning import make_storage
 
 TINY = ["--hyperparams", "n_envs:4", "-n", "160", "--n-evaluations", "2", "--eval-episodes", "4", "--verbose", "0"]
@@ -88,6 +89,20 @@ def test_pruned_and_failed_trials_do_not_stop_the_study(tmp_path, monkeypatch):
     study = optuna.load_study(study_name="f", storage=make_storage(f"{tmp_path}/journal.log"))
     states = [t.state for t in study.trials]
     assert states == [optuna.trial.TrialState.FAIL, optuna.trial.TrialState.COMPLETE]
+
+
+def test_the_median_pruner_spares_the_first_third_of_the_evaluations():
+    study = optuna.create_study(direction="minimize", pruner=tuning.make_pruner("median", 1, 5))
+    for _ in range(2):
+        good = study.ask()
+        for step in range(1, 6):
+            good.report(20.0, step)
+        study.tell(good, 20.0)
+    bad = study.ask()
+    bad.report(40.0, 1)  # the first of 5 evaluations: everything is near the untrained level
+    assert not bad.should_prune()
+    bad.report(40.0, 2)
+    assert bad.should_prune()
 
 
 def test_without_storage_a_warning_says_the_study_is_in_memory():
