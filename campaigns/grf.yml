@@ -1,0 +1,19 @@
+# The Google Research Football zoo (Table 1, GRF column): academy 3-vs-1 with the YAML's teacher warm-up,
+# 3 seeds, 2M env-steps (the engine makes this ~100x costlier per step than Predator-Prey: one job per core
+# steps its games in-process). Needs gfootball (scripts/install_football.sh).
+# python -m bepal_zoo.campaign campaigns/grf.yml --jobs 2
+name: grf-zoo
+log_folder: ~/bepal-runs/grf-zoo
+pack_folder: docs/results/grf-zoo/runs
+defaults:
+  seeds: [1, 2, 3]
+  save_freq: 50000
+  eval_freq: 25000
+  eval_episodes: 48
+  num_threads: 1
+  hyperparams: {env_kwargs: {n_workers: 1}}
+runs:
+  - {algo: tarmac, env: grf-3v1}
+  - {algo: bepal, env: grf-3v1}
+  - {algo: magic, env: grf-3v1}
+  - {algo: bepal_graph, env: grf-3v1}

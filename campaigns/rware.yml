@@ -1,0 +1,16 @@
+# The Robotic Warehouse zoo (Table 1, RWARE column): teacher warm-up then RL, as hyperparams/<algo>.yml,
+# 3 seeds, 4M env-steps. python -m bepal_zoo.campaign campaigns/rware.yml --jobs 2
+name: rware-zoo
+log_folder: ~/bepal-runs/rware-zoo
+pack_folder: docs/results/rware-zoo/runs
+defaults:
+  seeds: [1, 2, 3]
+  save_freq: 250000
+  eval_freq: 100000
+  eval_episodes: 64
+  num_threads: 1
+runs:
+  - {algo: tarmac, env: rware}
+  - {algo: bepal, env: rware}
+  - {algo: magic, env: rware}
+  - {algo: bepal_graph, env: rware}
