@@ -105,6 +105,7 @@ class Run:
     seed: int | None
     folder: str
     n_timesteps: int
+    protocol: str = "zoo"
 
     @property
     def model(self) -> str:
@@ -128,7 +129,8 @@ def find_runs(folders: list[str], envs: list[str] | None = None) -> list[Run]:
             config = _read_yaml(os.path.join(folder, env, "config.yml"))
             args = _read_yaml(os.path.join(folder, env, "args.yml"))
             steps = int(status.get("timesteps") or config.get("n_timesteps") or 0)
-            runs.append(Run(label, str(args.get("algo", label)), env, args.get("seed"), folder, steps))
+            protocol = str(args.get("protocol") or "zoo")
+            runs.append(Run(label, str(args.get("algo", label)), env, args.get("seed"), folder, steps, protocol))
     return runs
 
 
@@ -283,15 +285,17 @@ def score_cells(
 
 def runs_table(cells: list[Cell]) -> list[str]:
     lines = [
-        "| algo | env | env-steps | seeds | metric | IQM [95 % CI] | mean [95 % CI] | greedy IQM [95 % CI] | paper |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| algo | protocol | env | env-steps | seeds | metric | IQM [95 % CI] | mean [95 % CI] | greedy IQM [95 % CI] "
+        "| paper |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in cells:
         d, metric = _digits(c.env), get_spec(c.env).game.score[0]
         paper = PAPER_TABLE1.get(c.algo, {}).get(c.env) if c.label == c.algo else None
         steps = sorted({r.n_timesteps for r in c.runs})
         lines.append(
-            f"| {c.label} | {c.env} | {'/'.join(f'{s / 1e6:g}M' for s in steps)} | {len(c.runs)} | {metric} | "
+            f"| {c.label} | {c.runs[0].protocol} | {c.env} | {'/'.join(f'{s / 1e6:g}M' for s in steps)} | {len(c.runs)} "
+            f"| {metric} | "
             f"{_ci(c.stats['stochastic']['iqm'], d)} | {_ci(c.stats['stochastic']['mean'], d)} | "
             f"{_ci(c.stats['greedy']['iqm'], d)} | {_fmt(paper, d) if paper is not None else '-'} |"
         )

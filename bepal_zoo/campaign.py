@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import ctypes
 import dataclasses
-import json
 import os
 import shutil
 import signal
@@ -43,7 +42,7 @@ import yaml
 from bepal_envs import get_spec
 from bepal_envs.core import choice_error
 from bepal_zoo.common import run_folder
-from bepal_zoo.utils import ALGOS
+from bepal_zoo.utils import ALGOS, PROTOCOLS
 
 PLAN_KEYS = ("name", "log_folder", "pack_folder", "defaults", "runs")
 RUN_KEYS = (
@@ -56,6 +55,7 @@ RUN_KEYS = (
     "eval_freq",
     "eval_episodes",
     "num_threads",
+    "protocol",
     "hyperparams",
 )
 DEFAULTS: dict[str, Any] = {
@@ -65,6 +65,7 @@ DEFAULTS: dict[str, Any] = {
     "eval_freq": 50_000,
     "eval_episodes": 128,
     "num_threads": 1,
+    "protocol": "zoo",
     "hyperparams": {},
 }
 
@@ -84,6 +85,7 @@ class Job:
     eval_episodes: int
     num_threads: int
     hyperparams: dict[str, Any]
+    protocol: str = "zoo"
 
     @property
     def name(self) -> str:
@@ -96,9 +98,17 @@ class Job:
         argv += ["--eval-episodes", str(self.eval_episodes), "--num-threads", str(self.num_threads)]
         if self.n_timesteps:
             argv += ["-n", str(self.n_timesteps)]
+        if self.protocol != "zoo":
+            argv += ["--protocol", self.protocol]
         if self.hyperparams:
-            argv += ["--hyperparams", *(f"{k}:{json.dumps(v)}" for k, v in self.hyperparams.items())]  # JSON is YAML
+            argv += ["--hyperparams", *(f"{k}:{_flow_yaml(v)}" for k, v in self.hyperparams.items())]
         return argv
+
+
+def _flow_yaml(value: Any) -> str:
+    """``value`` as one line of YAML that ``parse_key_values`` reads back unchanged (JSON would write 1e-06,
+    which YAML 1.1 reads as a string)."""
+    return str(yaml.safe_dump(value, default_flow_style=True, width=1_000_000)).strip().removesuffix("...").strip()
 
 
 @dataclasses.dataclass
@@ -138,6 +148,8 @@ def read_plan(path: str, log_folder: str | None = None) -> Plan:
         if run["algo"] not in ALGOS:
             raise choice_error(f"algo of run {index}", run["algo"], ALGOS)
         get_spec(run["env"])  # an unknown env id fails with the valid ones
+        if run["protocol"] not in PROTOCOLS:
+            raise choice_error(f"protocol of run {index}", run["protocol"], PROTOCOLS)
         label = str(run.get("label") or run["algo"])
         for seed in run["seeds"]:
             jobs.append(
@@ -153,6 +165,7 @@ def read_plan(path: str, log_folder: str | None = None) -> Plan:
                     eval_episodes=int(run["eval_episodes"]),
                     num_threads=int(run["num_threads"]),
                     hyperparams=dict(run["hyperparams"] or {}),
+                    protocol=str(run["protocol"]),
                 )
             )
     names = [job.name for job in jobs]

@@ -47,7 +47,7 @@ class ExperimentManager:
     def __init__(self, args: argparse.Namespace, argv: list[str]) -> None:
         self.args, self.argv = args, argv
         self.algo, self.env_id = args.algo, args.env
-        hyperparams = read_hyperparams(self.algo, self.env_id, args.conf_file)
+        hyperparams = read_hyperparams(self.algo, self.env_id, args.conf_file, getattr(args, "protocol", "zoo"))
         if getattr(args, "trial_id", None) is not None:  # retrain a stored trial's settings
             from bepal_zoo.tuning import trial_hyperparams
 

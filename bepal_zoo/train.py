@@ -21,7 +21,7 @@ from bepal_zoo.common import distributed, run_folder
 from bepal_zoo.exp_manager import ExperimentManager
 from bepal_zoo.hyperparams_opt import SEARCH_SPACES
 from bepal_zoo.tuning import PRUNERS, SAMPLERS, Tuner
-from bepal_zoo.utils import ALGOS, parse_key_values
+from bepal_zoo.utils import ALGOS, PROTOCOLS, parse_key_values
 
 
 def env_id(value: str) -> str:
@@ -56,6 +56,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE", help="override YAML values")
     parser.add_argument("-conf", "--conf-file", default=None, help="YAML file instead of hyperparams/<algo>.yml")
+    parser.add_argument(
+        "--protocol",
+        default="zoo",
+        choices=list(PROTOCOLS),
+        help="zoo: hyperparams/<algo>.yml; paper: the authors' training, hyperparams/paper/<algo>.yml",
+    )
     parser.add_argument("--n-envs", type=int, default=0, help="games per batch (override)")
     parser.add_argument("--num-threads", type=int, default=0, help="torch and BLAS threads (0: YAML value or their defaults)")
     parser.add_argument("--progress", action="store_true", help="show a progress bar")

@@ -103,11 +103,18 @@ def parse_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
-def read_hyperparams(algo: str, env_id: str, path: str | None = None) -> dict[str, Any]:
-    """The YAML entry of ``env_id`` in ``hyperparams/<algo>.yml`` (or ``path``), read with ``yaml.safe_load``."""
+# Where a protocol's YAML lives under hyperparams/: the zoo's own settings, or the authors' training.
+PROTOCOLS = {"zoo": "", "paper": "paper"}
+
+
+def read_hyperparams(algo: str, env_id: str, path: str | None = None, protocol: str = "zoo") -> dict[str, Any]:
+    """The YAML entry of ``env_id`` in ``hyperparams/<algo>.yml`` (``protocol`` "paper":
+    ``hyperparams/paper/<algo>.yml``; or ``path``), read with ``yaml.safe_load``."""
     if algo not in ALGOS:
         raise choice_error("algo", algo, ALGOS)
-    path = path or os.path.join(hyperparams_dir(), f"{algo}.yml")
+    if protocol not in PROTOCOLS:
+        raise choice_error("protocol", protocol, PROTOCOLS)
+    path = path or os.path.join(hyperparams_dir(), PROTOCOLS[protocol], f"{algo}.yml")
     with open(path) as file:
         table = yaml.safe_load(file) or {}
     if env_id not in table and env_family(env_id) in table:

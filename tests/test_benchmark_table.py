@@ -77,7 +77,7 @@ def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, t
     ]
     assert benchmark_table.main(argv) == 0
     text = page.read_text()
-    assert "| tarmac | pp | 0.00064M | 2 | steps_to_capture |" in text and "| bepal | pp |" in text
+    assert "| tarmac | zoo | pp | 0.00064M | 2 | steps_to_capture |" in text and "| bepal | zoo | pp |" in text
     assert "| bepal vs tarmac | pp | 2 + 2 |" in text and "17.65" in text  # the paper's value beside ours
     with open(tmp_path / "scores.csv") as file:
         rows = list(csv.DictReader(file))

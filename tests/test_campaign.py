@@ -12,6 +12,7 @@ import yaml
 
 from bepal_zoo import campaign
 from bepal_zoo.common import run_folder
+from bepal_zoo.utils import parse_key_values
 
 TINY = {"n_envs": 8, "batch_size": 4}
 
@@ -114,3 +115,20 @@ def test_finished_runs_are_not_retrained_changed_ones_are_refused_and_packs_rest
 def test_bad_plans_fail_with_one_line_naming_the_problem(tmp_path, runs, message, capsys):
     assert campaign.main([write_plan(tmp_path, runs), "--status"]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_plan_hyperparams_reach_train_unchanged(tmp_path):
+    hyperparams = {
+        "learning_rate": 1e-6,
+        "policy_kwargs": {"optimizer_kwargs": {"eps": 1e-06}, "gate": False},
+        "clip_range": None,
+    }
+    plan = campaign.read_plan(
+        write_plan(tmp_path, [{"algo": "bepal", "env": "pp", "protocol": "paper", "hyperparams": hyperparams}])
+    )
+    command = plan.jobs[0].command()
+    items = command[command.index("--hyperparams") + 1 :]
+    assert parse_key_values(items) == hyperparams
+    assert command[command.index("--protocol") + 1] == "paper"
+    with pytest.raises(ValueError, match="Unknown protocol of run 0 'authors'"):
+        campaign.read_plan(write_plan(tmp_path, [{"algo": "bepal", "env": "pp", "protocol": "authors"}]))

@@ -6,7 +6,7 @@ import torch as th
 import yaml
 from threadpoolctl import threadpool_info, threadpool_limits
 
-from bepal_envs import ENV_SPECS
+from bepal_envs import ENV_SPECS, make_vec_env
 from bepal_zoo import BEPAL
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.train import train
@@ -176,3 +176,22 @@ def test_key_value_options_name_the_bad_item_and_option():
     assert parse_key_values(["n_workers:1", "env_kwargs:{a: 2}"]) == {"n_workers": 1, "env_kwargs": {"a": 2}}
     with pytest.raises(ValueError, match="Bad --env-kwargs item 'bogus': expected key:value"):
         parse_key_values(["bogus"], "--env-kwargs")
+
+
+@pytest.mark.parametrize("algo", list(ALGOS))
+def test_every_paper_protocol_entry_builds_the_authors_training(algo):
+    """hyperparams/paper/<algo>.yml: REINFORCE-style updates with RMSprop, on every env id it lists."""
+    with open(os.path.join(hyperparams_dir(), "paper", f"{algo}.yml")) as file:
+        envs = list(yaml.safe_load(file))
+    assert {"pp", "pp-obstacles", "pp-moving", "tj-hard", "tj-hard-add0.1", "rware"} <= set(envs)
+    for env in envs:
+        zoo, kwargs = split_hyperparams(algo, read_hyperparams(algo, env, protocol="paper"))
+        model = BEPAL(zoo["policy"], make_vec_env(env, 2, seed=0, **zoo.get("env_kwargs", {})), **kwargs)
+        assert model.n_epochs == 1 and model.clip_range is None and model.gamma == (0.99 if env == "rware" else 1.0)
+        optimizer = model.policy.optimizer
+        assert isinstance(optimizer, th.optim.RMSprop) and optimizer.defaults["alpha"] == 0.97
+        assert (model.aux_coef > 0) == ALGOS[algo]["aux"]
+        if model.policy.comm_type == "tarmac":
+            assert model.policy.comm.authors_masking
+    with pytest.raises(ValueError, match="Unknown protocol 'authors'; valid choices: paper, zoo"):
+        read_hyperparams(algo, "pp", protocol="authors")

@@ -1,0 +1,72 @@
+# The paper protocol: the authors' own training (IC3Net's trainer as BEPAL's code runs it), converted to
+# this project's keys. python -m bepal_zoo.train --algo bepal_graph --env pp --protocol paper
+# - REINFORCE with a learned baseline: one update per rollout of whole episodes (n_epochs 1, no minibatches,
+#   no clipping), per-agent Monte-Carlo returns (gamma 1, gae_lambda 1, no time-limit bootstrap), advantages
+#   not normalised, no entropy bonus, no gradient clipping, value weight 0.01, RMSprop(alpha 0.97, eps 1e-6).
+# - ~520 env-steps per update on Predator-Prey (13 games x 40 steps), 8,960 on Traffic Junction (16 processes
+#   x 7 episodes x 80 steps), one 500-step episode on RWARE; n_timesteps is the authors' epoch budget
+#   (PP 4000 epochs = 20.8M, TJ 2000 = 179M, RWARE 8001 = 40M).
+# - Belief weights: the authors sum their losses (PP: 0.5 * vector + 0.01/N * grid; TJ: vector / (N(N+2));
+#   RWARE: 0.01 * vector), ours are means over the target's elements: 0.5 x 24 = 12 and 0.002 x 300 = 0.6 on PP,
+#   460/440 = 1.05 on TJ, 0.01 x 48 = 0.48 on RWARE. The grid loss on every step (grid_every 1), as theirs.
+# - Not reproduced: RWARE's learning rate halving every 4000 epochs (constant 3e-3 here); float64; GRF, which
+#   the authors' code does not hold (no grf-3v1 entry: use the zoo's hyperparams/<algo>.yml).
+
+pp: &pp
+  n_timesteps: 20800000
+  n_steps: 40
+  n_envs: 13
+  batch_size: null
+  n_epochs: 1
+  learning_rate: 1.0e-3
+  clip_range: null
+  gamma: 1.0
+  gae_lambda: 1.0
+  bootstrap_time_limits: false
+  normalize_advantage: false
+  ent_coef: 0.0
+  vf_coef: 0.01
+  max_grad_norm: null
+  bptt_len: 10
+  num_threads: 1
+  policy_kwargs: {hidden_size: 64, optimizer_class: rmsprop, optimizer_kwargs: {alpha: 0.97, eps: 1.0e-6}}
+  aux_coef: 1.0
+  vector_coef: 12.0
+  grid_coef: 0.6
+  grid_every: 1
+  env_kwargs: {belief_grid: true}
+
+pp-obstacles:
+  <<: *pp
+
+pp-moving:
+  <<: *pp
+
+tj-hard: &tj
+  <<: *pp
+  n_timesteps: 179000000
+  n_steps: 80
+  n_envs: 112
+  # the master branch forces the gate to talk in TJ
+  policy_kwargs: {hidden_size: 128, gate: false, optimizer_class: rmsprop, optimizer_kwargs: {alpha: 0.97, eps: 1.0e-6}}
+  vector_coef: 1.05
+  grid_coef: 0.0
+  env_kwargs: {}
+
+tj-hard-add0.1:
+  <<: *tj
+
+rware:
+  <<: *pp
+  n_timesteps: 40000000
+  n_steps: 500
+  n_envs: 1
+  learning_rate: 3.0e-3
+  gamma: 0.99
+  policy_kwargs: {hidden_size: 64, optimizer_class: rmsprop, optimizer_kwargs: {alpha: 0.97, eps: 1.0e-6}}
+  # the teacher acts with probability 1 / (1 + exp(epoch - 6000)) of 8001 epochs, and is imitated throughout
+  teacher_prob: {sigmoid: [0.75, 1.25e-4]}
+  imitation_coef: 0.5
+  vector_coef: 0.48
+  grid_coef: 0.0
+  env_kwargs: {}
