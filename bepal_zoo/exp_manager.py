@@ -38,7 +38,7 @@ from bepal_zoo.common import distributed
 from bepal_zoo.common import run_folder
 from bepal_zoo.common.callbacks import CurriculumCallback, RunCheckpointCallback, TeamEvalCallback
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import read_hyperparams, reserve_run_folder, split_hyperparams
+from bepal_zoo.utils import ALGOS, read_hyperparams, reserve_run_folder, split_hyperparams
 
 
 class ExperimentManager:
@@ -137,6 +137,12 @@ class ExperimentManager:
                 raise FileNotFoundError(f"--trained-agent {load_path!r} is not a file")
             kwargs = {k: v for k, v in model_kwargs.items() if k not in ("policy_kwargs",)}
             model = BEPAL.load(load_path, env=env, **kwargs)
+            if type(model.policy).__name__ != self.zoo["policy"]:  # a baseline must not be a relabelled other algo
+                presets = [name for name, preset in ALGOS.items() if preset["policy"] == type(model.policy).__name__]
+                raise ValueError(
+                    f"--trained-agent {load_path} holds a {type(model.policy).__name__} ({', '.join(presets)}), "
+                    f"not the {self.zoo['policy']} of --algo {self.algo}"
+                )
             if checkpoint:  # continue the run's step count, curve and log from the checkpoint
                 self.resumed_from = int(model.num_timesteps)
                 run_folder.truncate_progress(os.path.join(self.save_path, "progress.csv"), self.resumed_from)

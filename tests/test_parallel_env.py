@@ -1,11 +1,17 @@
+import importlib.util
+
 import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from bepal_envs import ENV_SPECS, make_env
 
+NO_FOOTBALL = pytest.mark.skipif(
+    importlib.util.find_spec("gfootball") is None, reason="gfootball is not installed (scripts/install_football.sh builds it)"
+)
 
-@pytest.mark.parametrize("env_id", list(ENV_SPECS))
+
+@pytest.mark.parametrize("env_id", [pytest.param(e, marks=NO_FOOTBALL) if e.startswith("grf") else e for e in ENV_SPECS])
 def test_parallel_api(env_id):
     parallel_api_test(make_env(env_id), num_cycles=100)
 

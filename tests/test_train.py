@@ -34,6 +34,8 @@ def test_cli_trains_and_writes_the_run_folder(tmp_path):
     # a second run gets the next id; --trained-agent continues training
     again = run(tmp_path, "-n", "640", "--eval-freq", "-1", "--trained-agent", os.path.join(folder, "pp.zip"))
     assert again.endswith("pp_2") and BEPAL.load(os.path.join(again, "pp.zip")).num_timesteps >= 3200 + 640
+    with pytest.raises(ValueError, match=r"holds a TarMACPolicy \(bepal, tarmac\), not the MAGICPolicy of --algo magic"):
+        run(tmp_path, "-n", "320", "--eval-freq", "-1", "--trained-agent", os.path.join(folder, "pp.zip"), algo="magic")
 
 
 def test_tensorboard_and_progress_bar(tmp_path, capsys):
