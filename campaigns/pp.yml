@@ -14,11 +14,11 @@ defaults:
   num_threads: 1
 runs:
   - {algo: tarmac, env: pp}
-  - {algo: magic, env: pp}
   - {algo: bepal, env: pp}
-  - {algo: bepal_graph, env: pp}
   # the belief weights before tuning, at the full budget (is the 500k study's choice better at 2M?)
   - {algo: bepal, env: pp, label: bepal-defaults, hyperparams: {aux_coef: 1.0, vector_coef: 1.0, grid_coef: 0.05}}
+  - {algo: magic, env: pp}
+  - {algo: bepal_graph, env: pp}
   - {algo: tarmac, env: pp-obstacles}
   - {algo: bepal, env: pp-obstacles}
   - {algo: magic, env: pp-obstacles}
