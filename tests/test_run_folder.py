@@ -114,3 +114,11 @@ def test_a_compact_model_plays_as_the_full_one_and_can_train_on(tmp_path):
         np.testing.assert_array_equal(a.numpy(), b.numpy())
     argv = ["--algo", "tarmac", "--env", "pp", "-n", "320", "--eval-freq", "-1", "-f", str(tmp_path / "logs")]
     assert os.path.isfile(os.path.join(train([*argv, "-i", str(tmp_path / "compact.zip"), *TINY]), "pp.zip"))
+
+
+def test_a_module_that_no_longer_counts_as_learning_code_does_not_block_a_resume(tmp_path):
+    code = run_folder.code_fingerprint()
+    run_folder.save_code_fingerprint(str(tmp_path), {**code, "bepal_zoo/utils.py": "0" * 16})
+    run_folder.check_unchanged(str(tmp_path), str(tmp_path / "none.yml"), {}, code)  # no error
+    with pytest.raises(ValueError, match="code bepal_zoo/bepal/policies.py changed"):
+        run_folder.check_unchanged(str(tmp_path), str(tmp_path / "none.yml"), {}, {**code, "bepal_zoo/bepal/policies.py": "1"})

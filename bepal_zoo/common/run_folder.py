@@ -37,16 +37,15 @@ import bepal_envs
 CHECKPOINT_PATTERN = re.compile(r"rl_model_(\d+)_steps\.zip")
 STATUS_FILE, CODE_FILE, LOCK_FILE = "status.json", "code.yml", ".lock"
 
-# What shapes learning: the algorithm and policies, their networks, buffers and gradient exchange, the
-# settings plumbing (schedules, presets) and the simulators. Evaluation, logging and run-folder code may
-# change under a running campaign: they do not change what is learned.
+# What shapes learning: the algorithm and policies, their networks, buffers and gradient exchange, and the
+# simulators. The settings plumbing (reading YAML, presets, schedules) is checked through what it produces,
+# the recorded settings; evaluation, logging and run-folder code may change under a running campaign.
 _ZOO = Path(__file__).resolve().parent.parent
 _ENVS = Path(bepal_envs.__file__).resolve().parent
 _COMMON = _ZOO / "common"
 LEARNING_CODE = (
     _ZOO / "bepal",
     *(_COMMON / name for name in ("belief.py", "buffers.py", "comm.py", "distributed.py")),
-    _ZOO / "utils.py",
     _ENVS,
 )
 
@@ -219,9 +218,8 @@ def check_unchanged(
     if os.path.isfile(code_path):
         with open(code_path) as file:
             old_code = yaml.safe_load(file) or {}
-        problems += [
-            f"code {name} changed" for name in sorted(set(old_code) | set(code)) if old_code.get(name) != code.get(name)
-        ]
+        # a module that no longer counts as learning code (or was merged away) is not compared
+        problems += [f"code {name} changed" for name in sorted(code) if old_code.get(name) != code[name]]
     if problems:
         raise ValueError(f"Run {folder} was started otherwise; refusing to continue it: {'; '.join(problems)}")
 
