@@ -528,6 +528,13 @@ def write_csv(path: str, header: list[str], rows: list[list[Any]]) -> None:
         writer.writerows(rows)
 
 
+def write_table(out_dir: str, stem: str, markdown: list[str], header: list[str], rows: list[list[Any]]) -> None:
+    """``<stem>.md`` and ``<stem>.csv`` in ``out_dir``."""
+    with atomic_open(os.path.join(out_dir, f"{stem}.md"), "w") as file:
+        file.write("\n".join(markdown) + "\n")
+    write_csv(os.path.join(out_dir, f"{stem}.csv"), header, rows)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-f", "--folder", nargs="+", required=True, help="roots of run folders (<label>/<env>_<N>/)")
@@ -576,13 +583,9 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
     rows = improvements(cells, args.reps)
     t1_md, t1_rows = table1(cells, rows)
     rel = os.path.relpath(out_dir, os.path.dirname(os.path.abspath(args.output)))
-    write_csv(
-        os.path.join(out_dir, "table1.csv"),
-        ["method", "env", "mean", "iqm", "iqm_ci_low", "iqm_ci_high", "seeds", "paper"],
-        t1_rows,
+    write_table(
+        out_dir, "table1", t1_md, ["method", "env", "mean", "iqm", "iqm_ci_low", "iqm_ci_high", "seeds", "paper"], t1_rows
     )
-    with atomic_open(os.path.join(out_dir, "table1.md"), "w") as file:
-        file.write("\n".join(t1_md) + "\n")
     write_csv(
         os.path.join(out_dir, "scores.csv"),
         ["label", "algo", "env", "seed", "env_steps", "stochastic", "greedy", "folder"],
@@ -639,13 +642,8 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         write_zoo_readme(args.ship, zoo_table(args.ship, args.n_episodes, args.seed, cells), args.n_episodes, args.seed)
     if args.transfer_from:
         t3_md, t3_rows = transfer_table(runs, args.transfer_from, args.transfer_to, args.n_episodes, args.reps, progress)
-        write_csv(
-            os.path.join(out_dir, "table3.csv"),
-            ["label", "trained_on", "played_on", "iqm", "iqm_ci_low", "iqm_ci_high", "seeds", "paper"],
-            t3_rows,
-        )
-        with atomic_open(os.path.join(out_dir, "table3.md"), "w") as file:
-            file.write("\n".join(t3_md) + "\n")
+        header = ["label", "trained_on", "played_on", "iqm", "iqm_ci_low", "iqm_ci_high", "seeds", "paper"]
+        write_table(out_dir, "table3", t3_md, header, t3_rows)
         lines += [
             "## Transfer (Table 3 layout)",
             "",
