@@ -441,3 +441,22 @@ class BEPAL(OnPolicyAlgorithm):
                 # agent, run_folder.compact_model) has none: start it afresh
                 load_path_or_dict["policy.optimizer"] = self.policy.optimizer.state_dict()
         BaseAlgorithm.set_parameters(self, load_path_or_dict, exact_match=exact_match, device=device)
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfBEPAL],
+        path: Any,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfBEPAL:
+        """SB3's ``load`` without unpickling anything from the file (``bepal_zoo.common.safe_load``): every
+        pickled setting is rebuilt from plain data; ``custom_objects`` still replaces any key."""
+        from bepal_zoo.common.safe_load import read_data, safe_custom_objects
+
+        data, path = read_data(path)
+        objects = {**safe_custom_objects(data, cls.policy_aliases), **(custom_objects or {})}
+        return super().load(path, env, device, objects, print_system_info, force_reset, **kwargs)

@@ -180,8 +180,18 @@ def _module_name(path: Path) -> str:
     return str(path)
 
 
+# Methods that build a model from a file rather than train one: how a zip is read (safely) may change under
+# a running campaign; what is loaded into the model (set_parameters) still counts.
+NOT_LEARNING_METHODS = ("load",)
+
+
 def _tree_hash(path: Path) -> str:
     tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ClassDef):
+            node.body = [n for n in node.body if not (isinstance(n, ast.FunctionDef) and n.name in NOT_LEARNING_METHODS)] or [
+                ast.Pass()
+            ]
     for node in ast.walk(tree):
         body = getattr(node, "body", None)
         if isinstance(body, list) and body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
