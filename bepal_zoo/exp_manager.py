@@ -60,7 +60,7 @@ class ExperimentManager:
         self.n_envs = args.n_envs or int(self.zoo.get("n_envs", 64))  # games of all workers together
         self.worker_n_envs = distributed.split_over_workers(self.n_envs, "n_envs")
         self.is_main = distributed.is_main_process()
-        self.n_timesteps = args.n_timesteps if args.n_timesteps > 0 else int(self.zoo.get("n_timesteps", 1_000_000))
+        self.n_timesteps = args.n_timesteps or int(self.zoo.get("n_timesteps", 1_000_000))
         self.env_kwargs = dict(self.zoo.get("env_kwargs", {}))
         self.seed = args.seed
         self.worker_seed = distributed.worker_seed(args.seed)

@@ -33,15 +33,26 @@ def env_id(value: str) -> str:
     return value
 
 
+def positive_int(value: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        number = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not an integer") from None
+    if number < 1:
+        raise argparse.ArgumentTypeError(f"{number} is not >= 1")
+    return number
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
     parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
-    parser.add_argument("-n", "--n-timesteps", type=int, default=-1, help="override the YAML n_timesteps")
+    parser.add_argument("-n", "--n-timesteps", type=positive_int, default=None, help="override the YAML n_timesteps")
     parser.add_argument("-f", "--log-folder", default="logs", help="root of the run folders")
     parser.add_argument("--seed", type=int, default=None, help="random seed (same seed -> same run)")
     parser.add_argument("--eval-freq", type=int, default=25_000, help="evaluate every n env-steps (<= 0: never)")
-    parser.add_argument("--eval-episodes", type=int, default=64, help="episodes per evaluation")
+    parser.add_argument("--eval-episodes", type=positive_int, default=64, help="episodes per evaluation")
     parser.add_argument(
         "--n-eval-envs", type=int, default=None, help="games of the evaluation env (default: YAML n_eval_envs, else <= 64)"
     )

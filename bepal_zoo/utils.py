@@ -132,9 +132,54 @@ def check_hyperparams(hyperparams: dict[str, Any]) -> None:
             raise choice_error("hyperparameter", key, sorted(ZOO_KEYS + ALGO_KEYS))
 
 
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+# What each numeric setting may be: a check and how the error names the valid values. Schedules (strings or
+# mappings) are checked by parse_schedule; None is allowed only where it has a meaning.
+VALUE_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "n_timesteps": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    "n_envs": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    "n_eval_envs": (lambda v: v is None or (_is_int(v) and v >= 1), "an integer >= 1 or null"),
+    "num_threads": (lambda v: v is None or (_is_int(v) and v >= 0), "an integer >= 0 (0: the library default)"),
+    "n_steps": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    "batch_size": (lambda v: v is None or (_is_int(v) and v >= 1), "an integer >= 1 (games per minibatch) or null"),
+    "n_epochs": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    "bptt_len": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    "grid_every": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    "motion_horizon": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    "teacher_steps": (lambda v: v is None or (_is_int(v) and v >= 0), "an integer >= 0 or null"),
+    "gamma": (lambda v: _is_number(v) and 0 <= v <= 1, "a number in [0, 1]"),
+    "gae_lambda": (lambda v: _is_number(v) and 0 <= v <= 1, "a number in [0, 1]"),
+    "max_grad_norm": (lambda v: v is None or (_is_number(v) and v > 0), "a number > 0 or null (no clipping)"),
+    "ent_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
+    "vf_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
+    "aux_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
+    "vector_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
+    "grid_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
+    "learning_rate": (lambda v: not _is_number(v) or v > 0, "a number > 0 or a schedule"),
+    "clip_range": (lambda v: v is None or not _is_number(v) or v > 0, "a number > 0, a schedule or null (A2C)"),
+    "imitation_coef": (lambda v: not _is_number(v) or v >= 0, "a number >= 0 or a schedule"),
+    "teacher_prob": (lambda v: not _is_number(v) or 0 <= v <= 1, "a probability in [0, 1] or a schedule"),
+}
+
+
+def check_values(hyperparams: dict[str, Any]) -> None:
+    """Raise on the first setting outside its valid values, naming it, its value and what it may be."""
+    for key, (valid, expected) in VALUE_RULES.items():
+        if key in hyperparams and not valid(hyperparams[key]):
+            raise ValueError(f"Bad hyperparameter {key}: {hyperparams[key]!r}; it must be {expected}")
+
+
 def split_hyperparams(algo: str, hyperparams: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     """Validate and convert YAML hyperparameters into (zoo settings, BEPAL keyword arguments)."""
     check_hyperparams(hyperparams)
+    check_values(hyperparams)
     zoo = {k: hyperparams[k] for k in ZOO_KEYS if k in hyperparams}
     kwargs = {k: v for k, v in hyperparams.items() if k not in ZOO_KEYS}
     for key in SCHEDULE_KEYS:

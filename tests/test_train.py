@@ -1,4 +1,5 @@
 import os
+import re
 
 import numpy as np
 import pytest
@@ -197,3 +198,33 @@ def test_every_paper_protocol_entry_builds_the_authors_training(algo):
             assert model.policy.comm.authors_masking
     with pytest.raises(ValueError, match="Unknown protocol 'authors'; valid choices: paper, zoo"):
         read_hyperparams(algo, "pp", protocol="authors")
+
+
+@pytest.mark.parametrize(
+    ("item", "message"),
+    [
+        ("max_grad_norm:-1", "max_grad_norm: -1; it must be a number > 0 or null"),
+        ("batch_size:-4", "batch_size: -4; it must be an integer >= 1"),
+        ("n_epochs:0", "n_epochs: 0; it must be an integer >= 1"),
+        ("gamma:2", "gamma: 2; it must be a number in [0, 1]"),
+        ("gae_lambda:1.5", "gae_lambda: 1.5"),
+        ("clip_range:-0.2", "clip_range: -0.2"),
+        ("n_envs:8.7", "n_envs: 8.7; it must be an integer >= 1"),
+        ("n_envs:abc", "n_envs: 'abc'"),
+        ("n_steps:0", "n_steps: 0"),
+        ("bptt_len:0", "bptt_len: 0"),
+        ("grid_every:0", "grid_every: 0"),
+        ("teacher_prob:1.5", "teacher_prob: 1.5; it must be a probability"),
+    ],
+)
+def test_a_setting_outside_its_valid_values_is_refused_naming_it(tmp_path, item, message):
+    with pytest.raises(ValueError, match=re.escape(f"Bad hyperparameter {message}")):
+        run(tmp_path, "-n", "320", "--eval-freq", "-1", "--hyperparams", item)
+    assert not os.path.exists(tmp_path / "bepal")  # nothing trained, no run folder
+
+
+@pytest.mark.parametrize("flags", [["-n", "0"], ["-n", "-5"], ["--eval-episodes", "0"]])
+def test_counts_below_one_are_argparse_errors(tmp_path, flags, capsys):
+    with pytest.raises(SystemExit):
+        run(tmp_path, *flags)
+    assert "is not >= 1" in capsys.readouterr().err
