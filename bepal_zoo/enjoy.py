@@ -32,7 +32,7 @@ from stable_baselines3.common.utils import set_random_seed
 from bepal_envs import list_envs, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.bepal.policies import CommActorCriticPolicy
-from bepal_zoo.common.evaluation import EpisodeQuota, play_team_policy
+from bepal_zoo.common.evaluation import EpisodeQuota, check_obs, play_team_policy
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.plots.learning_curves import run_folders
 from bepal_zoo.train import env_id
@@ -225,6 +225,7 @@ def enjoy(argv: list[str] | None = None) -> dict[str, np.ndarray]:
     model = BEPAL.load(path, device=args.device)
     env = make_vec_env(args.env, args.n_envs, seed=args.seed, **kwargs)
     try:
+        check_obs(model, env, path, args.env)  # a model of another env: name both sizes, not a matmul error
         results, frames = play(model, env, args)
     finally:
         env.close()

@@ -30,7 +30,7 @@ from stable_baselines3.common.utils import set_random_seed
 from bepal_envs import get_spec, list_envs, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.bepal.policies import CommActorCriticPolicy
-from bepal_zoo.common.evaluation import evaluate_team_policy
+from bepal_zoo.common.evaluation import SENSOR_FIELDS, check_obs, evaluate_team_policy
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.enjoy import DEFAULT_FOLDER, find_run, model_path, run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
@@ -39,9 +39,6 @@ from bepal_zoo.utils import ALGOS, parse_key_values
 
 #: ``{algo: {eval env: {"r": team returns, "l": lengths, <metric>: values}}}``, per episode
 Results = dict[str, dict[str, dict[str, np.ndarray]]]
-
-#: settings of the training run that the eval envs keep: they fix the observation the model reads
-SENSOR_FIELDS = ("vision", "obs_encoding")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -75,19 +72,6 @@ def sensor_kwargs(train_env: str, run_kwargs: dict[str, Any], eval_env: str) -> 
     names = {field.name for field in fields(eval_spec.config)}
     trained = {**{field.name: field.default for field in fields(train_spec.config)}, **train_spec.defaults, **run_kwargs}
     return {key: trained[key] for key in SENSOR_FIELDS if key in names and key in trained}
-
-
-def check_obs(model: BEPAL, env: Any, label: str, eval_env: str) -> None:
-    """Fail unless ``env``'s observation ``(N, obs_dim)`` is the model's input, naming both sizes."""
-    expected, got = tuple(model.observation_space.shape or ()), tuple(env.observation_space.shape)
-    if expected != got:
-        config = env.game.config
-        sensor = ", ".join(f"{key} {getattr(config, key)!r}" for key in SENSOR_FIELDS if hasattr(config, key))
-        raise ValueError(
-            f"{label} reads observations of {expected[0]} agents x {expected[1]} dims, but {eval_env} "
-            f"({sensor}) gives {got[0]} agents x {got[1]} dims: the sizes must match (obs_encoding 'compact' "
-            "does not depend on the grid; --eval-kwargs sets eval env fields)"
-        )
 
 
 def evaluate_cell(model: BEPAL, eval_env: str, kwargs: dict[str, Any], args: argparse.Namespace) -> dict[str, np.ndarray]:

@@ -167,3 +167,12 @@ def test_table_holds_the_final_scores_and_improvements(root, tmp_path, capsys):
         f"| TarMAC | {tarmac:.3f} |",
         f"| Improvement | {bepal - tarmac:+.3f} |",
     ]
+
+
+def test_a_model_of_another_env_is_an_error_naming_both_observation_sizes(tmp_path):
+    zoo = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bepal-trained-agents")
+    run = tmp_path / "bepal" / "tj-easy_1"
+    run.mkdir(parents=True)
+    shutil.copy(os.path.join(zoo, "bepal", "pp_1", "pp.zip"), run / "tj-easy.zip")
+    with pytest.raises(ValueError, match=r"reads observations of 5 agents x \d+ dims, but tj-easy .* gives"):
+        enjoy(["--algo", "bepal", "--env", "tj-easy", "-f", str(tmp_path), "--n-episodes", "1", "--no-render"])

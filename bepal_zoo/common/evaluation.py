@@ -11,6 +11,23 @@ import torch as th
 from bepal_zoo.bepal.policies import CommActorCriticPolicy
 
 
+#: settings of the training run that the eval envs keep: they fix the observation the model reads
+SENSOR_FIELDS = ("vision", "obs_encoding")
+
+
+def check_obs(model: Any, env: Any, label: str, eval_env: str) -> None:
+    """Fail unless ``env``'s observation ``(N, obs_dim)`` is the model's input, naming both sizes."""
+    expected, got = tuple(model.observation_space.shape or ()), tuple(env.observation_space.shape)
+    if expected != got:
+        config = env.game.config
+        sensor = ", ".join(f"{key} {getattr(config, key)!r}" for key in SENSOR_FIELDS if hasattr(config, key))
+        raise ValueError(
+            f"{label} reads observations of {expected[0]} agents x {expected[1]} dims, but {eval_env} "
+            f"({sensor}) gives {got[0]} agents x {got[1]} dims: the sizes must match (obs_encoding 'compact' "
+            "does not depend on the grid; --eval-kwargs sets eval env fields)"
+        )
+
+
 def play_team_policy(
     policy: CommActorCriticPolicy, env: Any, obs: np.ndarray, deterministic: bool = False
 ) -> Iterator[tuple[np.ndarray, list[dict[str, Any]]]]:
