@@ -236,6 +236,11 @@ def _rank(order: Any, name: str) -> int:
     return names.index(name) if name in names else len(names)
 
 
+def _steps(n: int) -> str:
+    """An env-step count to 3 significant digits: 2M for 2,001,920, 640k, 0.64k."""
+    return f"{n / 1e6:.3g}M" if n >= 1e6 else f"{n / 1e3:.3g}k"
+
+
 def _fmt(value: float | None, digits: int) -> str:
     return "-" if value is None or not np.isfinite(value) else f"{value:.{digits}f}"
 
@@ -294,7 +299,7 @@ def runs_table(cells: list[Cell]) -> list[str]:
         paper = PAPER_TABLE1.get(c.algo, {}).get(c.env) if c.label == c.algo else None
         steps = sorted({r.n_timesteps for r in c.runs})
         lines.append(
-            f"| {c.label} | {c.runs[0].protocol} | {c.env} | {'/'.join(f'{s / 1e6:g}M' for s in steps)} | {len(c.runs)} "
+            f"| {c.label} | {c.runs[0].protocol} | {c.env} | {'/'.join(_steps(s) for s in steps)} | {len(c.runs)} "
             f"| {metric} | "
             f"{_ci(c.stats['stochastic']['iqm'], d)} | {_ci(c.stats['stochastic']['mean'], d)} | "
             f"{_ci(c.stats['greedy']['iqm'], d)} | {_fmt(paper, d) if paper is not None else '-'} |"
@@ -425,7 +430,7 @@ def plot_curves(cells: list[Cell], path: str, reps: int) -> None:
     from bepal_zoo.plots.learning_curves import read_curve
 
     envs = list(dict.fromkeys(c.env for c in cells))
-    figure, axes = plt.subplots(1, len(envs), figsize=(4.2 * len(envs), 3.4), squeeze=False)
+    figure, axes = plt.subplots(1, len(envs), figsize=(max(4.2 * len(envs), 6.0), 3.6), squeeze=False)
     for ax, env in zip(axes[0], envs, strict=True):
         metric = get_spec(env).game.score[0]
         for cell in (c for c in cells if c.env == env):
@@ -443,7 +448,7 @@ def plot_curves(cells: list[Cell], path: str, reps: int) -> None:
         ax.set_ylabel(metric.replace("_", " "))
         ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: steps_label(x)))
         ax.legend(fontsize=8)
-    figure.suptitle("IQM over seeds with 95 % bootstrap band (training evaluations)", fontsize=10)
+    figure.suptitle("Training evaluations: IQM over seeds, 95 % bootstrap band", fontsize=9)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
@@ -494,7 +499,7 @@ def zoo_table(zoo: str, n_episodes: int, seed: int = EVAL_SEED, cells: list[Cell
         cell = by_key.get((run.algo, run.env))
         interval = f"{_ci(cell.stats['stochastic']['iqm'], d)} ({len(cell.runs)} seeds)" if cell else "-"
         lines.append(
-            f"| {run.algo} | {run.env} | {run.n_timesteps / 1e6:g}M | {run.seed} | {metric} | "
+            f"| {run.algo} | {run.env} | {_steps(run.n_timesteps)} | {run.seed} | {metric} | "
             f"{_fmt(sampled.mean(), d)} ± {_fmt(sampled.std(), d)} | {_fmt(greedy.mean(), d)} | {interval} |"
         )
     return lines
@@ -657,8 +662,12 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
 
 def _argv_for_page(args: argparse.Namespace) -> list[str]:
     argv = ["-f", *args.folder, "-o", args.output, "--n-episodes", str(args.n_episodes)]
+    if args.out_dir:
+        argv += ["--out-dir", args.out_dir]
     if args.transfer_from:
-        argv += ["--transfer-from", args.transfer_from]
+        argv += ["--transfer-from", args.transfer_from, "--transfer-to", *args.transfer_to]
+    if args.ship:
+        argv += ["--ship", args.ship]
     return argv
 
 

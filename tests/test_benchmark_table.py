@@ -77,7 +77,7 @@ def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, t
     ]
     assert benchmark_table.main(argv) == 0
     text = page.read_text()
-    assert "| tarmac | zoo | pp | 0.00064M | 2 | steps_to_capture |" in text and "| bepal | zoo | pp |" in text
+    assert "| tarmac | zoo | pp | 0.64k | 2 | steps_to_capture |" in text and "| bepal | zoo | pp |" in text
     assert "| bepal vs tarmac | pp | 2 + 2 |" in text and "17.65" in text  # the paper's value beside ours
     with open(tmp_path / "scores.csv") as file:
         rows = list(csv.DictReader(file))
@@ -109,7 +109,7 @@ def test_the_median_seed_is_shipped_and_plays_with_enjoy(runs, tmp_path):
     shipped_args = yaml.safe_load(open(zoo / "tarmac" / "pp_1" / "pp" / "args.yml"))
     assert str(shipped_args["seed"]) == best_tarmac
     readme = (zoo / "README.md").read_text()
-    assert "| tarmac | pp | 0.00064M |" in readme and "(2 seeds)" in readme
+    assert "| tarmac | pp | 0.64k |" in readme and "(2 seeds)" in readme
     results = enjoy(["--algo", "tarmac", "--env", "pp", "-f", str(zoo), "--n-episodes", "4", "--n-envs", "4", "--no-render"])
     assert len(results["steps_to_capture"]) == 4
 
