@@ -28,6 +28,7 @@ import shlex
 import sys
 from typing import Any
 
+import numpy as np
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger, make_output_format
@@ -62,6 +63,10 @@ class ExperimentManager:
         self.is_main = distributed.is_main_process()
         self.n_timesteps = args.n_timesteps or int(self.zoo.get("n_timesteps", 1_000_000))
         self.env_kwargs = dict(self.zoo.get("env_kwargs", {}))
+        if args.seed is None:  # drawn, printed and saved, as rl-baselines3-zoo does, so any run can be repeated
+            args.seed = distributed.broadcast_object(int(np.random.SeedSequence().generate_state(1)[0] % 2**31))
+            if distributed.is_main_process():
+                print(f"Seed: {args.seed} (drawn; --seed {args.seed} repeats this run)")
         self.seed = args.seed
         self.worker_seed = distributed.worker_seed(args.seed)
         self._save_path: str | None = None

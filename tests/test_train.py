@@ -228,3 +228,11 @@ def test_counts_below_one_are_argparse_errors(tmp_path, flags, capsys):
     with pytest.raises(SystemExit):
         run(tmp_path, *flags)
     assert "is not >= 1" in capsys.readouterr().err
+
+
+def test_a_run_without_seed_draws_one_and_saves_it(tmp_path, capsys):
+    argv = ["--algo", "tarmac", "--env", "pp", "-f", str(tmp_path), "--verbose", "0", "-n", "320", "--eval-freq", "-1"]
+    folder = train([*argv, "--hyperparams", "n_envs:8"])
+    seed = yaml.safe_load(open(os.path.join(folder, "pp", "config.yml")))["seed"]
+    assert isinstance(seed, int) and f"--seed {seed} repeats this run" in capsys.readouterr().out
+    assert yaml.safe_load(open(os.path.join(folder, "pp", "args.yml")))["seed"] == seed
