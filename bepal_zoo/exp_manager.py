@@ -55,7 +55,13 @@ class ExperimentManager:
             if not args.storage or not args.study_name:
                 raise ValueError("--trial-id needs --storage and --study-name")
             hyperparams.update(trial_hyperparams(args.storage, args.study_name, args.trial_id))
-        hyperparams.update(args.hyperparams or {})
+        overrides = dict(args.hyperparams or {})
+        # env settings merge over the YAML's (a key given replaces that key only), as --env-kwargs does
+        env_kwargs = {**(hyperparams.get("env_kwargs") or {}), **(overrides.pop("env_kwargs", None) or {})}
+        env_kwargs.update(getattr(args, "env_kwargs", None) or {})
+        hyperparams.update(overrides)
+        if env_kwargs:
+            hyperparams["env_kwargs"] = env_kwargs
         self.hyperparams = hyperparams
         self.zoo, self.model_kwargs = split_hyperparams(self.algo, hyperparams)
         self.n_envs = args.n_envs or int(self.zoo.get("n_envs", 64))  # games of all workers together
@@ -63,6 +69,7 @@ class ExperimentManager:
         self.is_main = distributed.is_main_process()
         self.n_timesteps = args.n_timesteps or int(self.zoo.get("n_timesteps", 1_000_000))
         self.env_kwargs = dict(self.zoo.get("env_kwargs", {}))
+        self.eval_env_kwargs = {**self.env_kwargs, **(getattr(args, "eval_env_kwargs", None) or {})}
         if args.seed is None:  # drawn, printed and saved, as rl-baselines3-zoo does, so any run can be repeated
             args.seed = distributed.broadcast_object(int(np.random.SeedSequence().generate_state(1)[0] % 2**31))
             if distributed.is_main_process():
@@ -117,7 +124,7 @@ class ExperimentManager:
 
     def create_envs(self, n_envs: int, eval_env: bool = False) -> Any:
         seed = None if self.worker_seed is None else self.worker_seed + (10_000 if eval_env else 0)
-        return make_vec_env(self.env_id, n_envs, seed=seed, **self.env_kwargs)
+        return make_vec_env(self.env_id, n_envs, seed=seed, **(self.eval_env_kwargs if eval_env else self.env_kwargs))
 
     def worker_kwargs(self, model_kwargs: dict[str, Any]) -> dict[str, Any]:
         """``BEPAL(...)`` arguments for this worker: ``batch_size`` counts the games of all workers."""

@@ -66,6 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the run into this folder; called again, continue it from its latest checkpoint (one curve)",
     )
     parser.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE", help="override YAML values")
+    parser.add_argument(
+        "--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="env settings, merged over the YAML's env_kwargs"
+    )
+    parser.add_argument(
+        "--eval-env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="settings of the evaluation env only"
+    )
     parser.add_argument("-conf", "--conf-file", default=None, help="YAML file instead of hyperparams/<algo>.yml")
     parser.add_argument(
         "--protocol",
@@ -105,6 +111,8 @@ def train(argv: list[str] | None = None) -> str:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     args.hyperparams = parse_key_values(args.hyperparams)
+    args.env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
+    args.eval_env_kwargs = parse_key_values(args.eval_env_kwargs, "--eval-env-kwargs")
     joined = distributed.init_distributed()  # under torchrun: one of several data-parallel workers
     try:
         manager = ExperimentManager(args, argv)

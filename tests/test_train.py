@@ -236,3 +236,36 @@ def test_a_run_without_seed_draws_one_and_saves_it(tmp_path, capsys):
     seed = yaml.safe_load(open(os.path.join(folder, "pp", "config.yml")))["seed"]
     assert isinstance(seed, int) and f"--seed {seed} repeats this run" in capsys.readouterr().out
     assert yaml.safe_load(open(os.path.join(folder, "pp", "args.yml")))["seed"] == seed
+
+
+def test_env_kwargs_merge_over_the_yaml_and_the_eval_env_can_differ(tmp_path):
+    folder = run(
+        tmp_path,
+        "-n",
+        "320",
+        "--eval-freq",
+        "320",
+        "--eval-episodes",
+        "2",
+        "--hyperparams",
+        "n_envs:8",
+        "env_kwargs:{n_obstacles: 3}",
+        "--eval-env-kwargs",
+        "moving_prey:true",
+    )
+    config = yaml.safe_load(open(os.path.join(folder, "pp", "config.yml")))
+    assert config["env_kwargs"] == {"belief_grid": True, "n_obstacles": 3}  # the YAML's belief_grid is kept
+    folder = run(tmp_path, "-n", "320", "--eval-freq", "-1", "--env-kwargs", "n_obstacles:2")
+    assert yaml.safe_load(open(os.path.join(folder, "pp", "config.yml")))["env_kwargs"]["n_obstacles"] == 2
+
+
+def test_eval_env_kwargs_reach_the_evaluation_env_only():
+    from bepal_zoo.exp_manager import ExperimentManager
+    from bepal_zoo.train import build_parser
+
+    argv = ["--algo", "tarmac", "--env", "pp", "--seed", "1", "--eval-env-kwargs", "moving_prey:true"]
+    args = build_parser().parse_args(argv)
+    args.hyperparams, args.env_kwargs, args.eval_env_kwargs = {}, {}, {"moving_prey": True}
+    manager = ExperimentManager(args, argv)
+    assert manager.create_envs(2, eval_env=True).game.config.moving_prey
+    assert not manager.create_envs(2).game.config.moving_prey
