@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import sys
 from typing import Any, cast
 
@@ -32,6 +31,7 @@ from stable_baselines3.common.utils import set_random_seed
 from bepal_envs import list_envs, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.bepal.policies import CommActorCriticPolicy
+from bepal_zoo.common import run_folder
 from bepal_zoo.common.evaluation import EpisodeQuota, check_obs, play_team_policy
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.plots.learning_curves import run_folders
@@ -39,7 +39,6 @@ from bepal_zoo.train import env_id
 from bepal_zoo.utils import ALGOS, get_latest_run_id
 
 DEFAULT_FOLDER = "bepal-trained-agents"
-CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip")
 METRIC_NAMES = {"r": "r (team return)", "l": "l (length)"}
 
 
@@ -98,14 +97,9 @@ def find_run(folder: str, algo: str, env_id: str, exp_id: int = 0) -> str:
     return runs[exp_id]
 
 
-def checkpoints(run: str) -> list[int]:
-    """The env-steps of the ``rl_model_<steps>_steps.zip`` checkpoints in ``run``, in order."""
-    return sorted(int(match.group(1)) for name in os.listdir(run) if (match := CHECKPOINT.fullmatch(name)))
-
-
 def model_path(run: str, env_id: str, load_best: bool = False, load_checkpoint: int | None = None) -> str:
     """The model file to load from ``run``, or an error naming the models there."""
-    steps = checkpoints(run)
+    steps = [step for step, _ in run_folder.checkpoints(run)]
     listed = f"checkpoints (--load-checkpoint): {', '.join(map(str, steps))}" if steps else "no checkpoints (--save-freq)"
     if load_checkpoint is not None:
         path = os.path.join(run, f"rl_model_{load_checkpoint}_steps.zip")
