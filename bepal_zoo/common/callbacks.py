@@ -14,6 +14,12 @@ from bepal_zoo.common.evaluation import evaluate_team_policy
 from bepal_zoo.common.run_folder import atomic_save_model, atomic_savez, write_status
 
 
+def next_multiple(steps: int, every: int) -> int:
+    """The first multiple of ``every`` above ``steps``: a run evaluates and checkpoints at the same env-step
+    counts whether or not it was resumed in between."""
+    return (steps // every + 1) * every
+
+
 class TeamEvalCallback(BaseCallback):
     """Evaluate every ``eval_freq`` env-steps; log ``eval/*``, append to ``evaluations.npz``, keep the best model.
 
@@ -48,14 +54,12 @@ class TeamEvalCallback(BaseCallback):
         self._next_eval = eval_freq
 
     def _on_training_start(self) -> None:
-        # a resumed run evaluates at the same multiples of eval_freq as a run that was never stopped
         if self.eval_freq > 0:
-            self._next_eval = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
+            self._next_eval = next_multiple(self.num_timesteps, self.eval_freq)
 
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.num_timesteps >= self._next_eval:
-            while self._next_eval <= self.num_timesteps:
-                self._next_eval += self.eval_freq
+            self._next_eval = next_multiple(self.num_timesteps, self.eval_freq)
             self.evaluate()
         return True
 
@@ -131,14 +135,13 @@ class RunCheckpointCallback(BaseCallback):
 
     def _on_training_start(self) -> None:
         if self.save_freq > 0:
-            self._next_save = (self.num_timesteps // self.save_freq + 1) * self.save_freq
+            self._next_save = next_multiple(self.num_timesteps, self.save_freq)
         self._start_time, self._start_steps = time.time(), self.num_timesteps
         self.write_status()
 
     def _on_step(self) -> bool:
         if self.save_freq > 0 and self.num_timesteps >= self._next_save:
-            while self._next_save <= self.num_timesteps:
-                self._next_save += self.save_freq
+            self._next_save = next_multiple(self.num_timesteps, self.save_freq)
             self.save_checkpoint()
         return True
 
