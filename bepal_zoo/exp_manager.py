@@ -77,6 +77,7 @@ class ExperimentManager:
         self.seed = args.seed
         self.worker_seed = distributed.worker_seed(args.seed)
         self._save_path: str | None = None
+        self.run_dir: str | None = getattr(args, "run_folder", None)  # --run-folder: a resumable run
         self.resumed_from: int | None = None  # steps of the checkpoint a --run-folder run continues from
         self.checkpoint_callback: RunCheckpointCallback | None = None
 
@@ -84,9 +85,9 @@ class ExperimentManager:
     def save_path(self) -> str:
         """The run folder: ``--run-folder``, else reserved on first use (tuning trials make none)."""
         if self._save_path is None:
-            if getattr(self.args, "run_folder", None):
-                os.makedirs(self.args.run_folder, exist_ok=True)
-                self._save_path = self.args.run_folder
+            if self.run_dir:
+                os.makedirs(self.run_dir, exist_ok=True)
+                self._save_path = self.run_dir
             else:
                 self._save_path = reserve_run_folder(os.path.join(self.args.log_folder, self.algo), self.env_id)
         return self._save_path
@@ -98,7 +99,7 @@ class ExperimentManager:
 
     def is_finished(self) -> bool:
         """A ``--run-folder`` run that already trained to the end."""
-        if not getattr(self.args, "run_folder", None):
+        if not self.run_dir:
             return False
         status = run_folder.read_status(self.save_path)
         return bool(status.get("finished")) and int(status.get("timesteps", 0)) >= self.n_timesteps
@@ -106,7 +107,7 @@ class ExperimentManager:
     def resume_checkpoint(self) -> tuple[int, str] | None:
         """The checkpoint a ``--run-folder`` run continues from (None: a fresh run), after checking that the
         folder was started with these settings and this code."""
-        if not getattr(self.args, "run_folder", None):
+        if not self.run_dir:
             return None
         config_path = os.path.join(self.params_path, "config.yml")
         run_folder.check_unchanged(self.save_path, config_path, self.saved_config, run_folder.code_fingerprint())
@@ -200,7 +201,7 @@ class ExperimentManager:
             callbacks.append(CurriculumCallback(schedule))  # type: ignore[arg-type]
         if not evaluation or not self.is_main:  # rank 0 alone checkpoints and evaluates
             return callbacks
-        if self.args.save_freq > 0 or getattr(self.args, "run_folder", None):
+        if self.args.save_freq > 0 or self.run_dir:
             self.checkpoint_callback = RunCheckpointCallback(self.args.save_freq, self.save_path, self.n_timesteps)
             callbacks.append(self.checkpoint_callback)
         if self.args.eval_freq > 0:
@@ -230,7 +231,7 @@ class ExperimentManager:
             yaml.safe_dump(vars(self.args), file)
         with open(os.path.join(self.params_path, "command.txt"), "a" if self.resumed_from is not None else "w") as file:
             file.write(" ".join(["python -m bepal_zoo.train", *map(shlex.quote, self.argv)]) + "\n")
-        if getattr(self.args, "run_folder", None):
+        if self.run_dir:
             run_folder.save_code_fingerprint(self.save_path, run_folder.code_fingerprint())
 
     def learn(self, model: BEPAL) -> None:
@@ -250,14 +251,14 @@ class ExperimentManager:
                 tb_log_name=f"{self.env_id}_{os.path.basename(self.save_path)}" if self.is_main else self.env_id,
             )
         except KeyboardInterrupt:
-            if self.is_main and self.checkpoint_callback is not None and getattr(self.args, "run_folder", None):
+            if self.is_main and self.checkpoint_callback is not None and self.run_dir:
                 path = self.checkpoint_callback.save_checkpoint()
                 print(f"Interrupted: checkpoint {path}; the same command continues the run", file=sys.stderr)
                 return
         if self.is_main:
             run_folder.atomic_save_model(model, os.path.join(self.save_path, self.env_id))
             if self.checkpoint_callback is not None:
-                if getattr(self.args, "run_folder", None):  # where a longer n_timesteps would continue from
+                if self.run_dir:  # where a longer n_timesteps would continue from
                     self.checkpoint_callback.save_checkpoint()
                 self.checkpoint_callback.write_status(finished=True)
             print(f"Saving to {self.save_path}", file=sys.stderr if not self.args.verbose else sys.stdout)
