@@ -255,6 +255,9 @@ def _tail(path: str, n: int = 5) -> str:
         return ""
 
 
+TABLE_EVERY_S = 30.0
+
+
 def run_campaign(plan: Plan, n_jobs: int = 2, poll_s: float = 2.0, report_every_s: float = 300.0) -> dict[str, str]:
     """Train every unfinished run of ``plan``, ``n_jobs`` at a time; returns each run's final state."""
     if n_jobs < 1:
@@ -268,7 +271,7 @@ def run_campaign(plan: Plan, n_jobs: int = 2, poll_s: float = 2.0, report_every_
         flush=True,
     )
     running: dict[str, tuple[Job, subprocess.Popen]] = {}
-    last_report = 0.0
+    last_report = last_table = 0.0
 
     def stop(signum: int, _frame: Any) -> None:  # Ctrl-C / SIGTERM: the runs save a checkpoint and stop
         for _, process in running.values():
@@ -280,15 +283,17 @@ def run_campaign(plan: Plan, n_jobs: int = 2, poll_s: float = 2.0, report_every_
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     while pending or running:
+        changed = False  # a run started or ended: the table is rewritten at once, else every TABLE_EVERY_S
         while pending and len(running) < n_jobs:
             job = pending.pop(0)
             running[job.name] = (job, start(job))
-            states[job.name] = "running"
+            states[job.name], changed = "running", True
         time.sleep(poll_s)
         for name, (job, process) in list(running.items()):
             if process.poll() is None:
                 continue
             del running[name]
+            changed = True
             if process.returncode == 0 and job_progress(job)["finished"]:
                 states[name] = "finished"
                 print(f"{name}: finished", flush=True)
@@ -299,8 +304,10 @@ def run_campaign(plan: Plan, n_jobs: int = 2, poll_s: float = 2.0, report_every_
                     f"{_tail(os.path.join(job.folder, 'train.log'))}",
                     flush=True,
                 )
-        table = write_status_table(plan, states)
-        if time.time() - last_report >= report_every_s or not (pending or running):
+        report = time.time() - last_report >= report_every_s or not (pending or running)
+        if changed or report or time.time() - last_table >= TABLE_EVERY_S:  # reading every run's files costs I/O
+            table, last_table = write_status_table(plan, states), time.time()
+        if report:
             print(table, flush=True)
             last_report = time.time()
     return states
