@@ -16,6 +16,7 @@ import yaml
 from bepal_envs.core import choice_error
 from bepal_envs.registry import env_family
 from bepal_zoo.bepal.bepal import BEPAL
+from bepal_zoo.common import safe_load
 
 # CLI algorithms are presets of one class: a baseline and its BEPAL twin differ only in the belief loss.
 ALGOS: dict[str, dict[str, Any]] = {
@@ -27,7 +28,8 @@ ALGOS: dict[str, dict[str, Any]] = {
     "commnet": {"policy": "CommNetPolicy", "aux": False},
 }
 
-OPTIMIZERS: dict[str, type[th.optim.Optimizer]] = {"adam": th.optim.Adam, "rmsprop": th.optim.RMSprop, "sgd": th.optim.SGD}
+# YAML names of the optimizers a model may use (the classes a saved model may name: safe_load.OPTIMIZERS)
+OPTIMIZERS: dict[str, type[th.optim.Optimizer]] = {name.lower(): cls for name, cls in safe_load.OPTIMIZERS.items()}
 
 # Keys the experiment manager consumes itself; every other key goes to BEPAL(...).
 ZOO_KEYS = ("n_timesteps", "n_envs", "n_eval_envs", "env_kwargs", "policy", "num_threads", "curriculum")

@@ -19,6 +19,7 @@ import ast
 import collections
 import io
 import json
+import os
 import re
 import warnings
 import zipfile
@@ -39,15 +40,13 @@ def read_data(path_or_file: Any) -> tuple[dict[str, Any], Any]:
     """The zip's ``data`` JSON, and what to hand SB3's ``load`` (a file object is read once and replayed)."""
     if hasattr(path_or_file, "read"):
         raw = path_or_file.read()
-        path_or_file = io.BytesIO(raw)
-        source: Any = io.BytesIO(raw)
-    else:
-        path = str(path_or_file)
-        source = path if path.endswith(".zip") or not zipfile.is_zipfile(path + ".zip") else path + ".zip"
-        path_or_file = source
-    with zipfile.ZipFile(source) as archive:
-        data = json.loads(archive.read("data"))
-    return data, path_or_file
+        with zipfile.ZipFile(io.BytesIO(raw)) as archive:
+            return json.loads(archive.read("data")), io.BytesIO(raw)
+    path = str(path_or_file)
+    if not path.endswith(".zip") and os.path.isfile(f"{path}.zip"):  # SB3 adds the suffix too
+        path = f"{path}.zip"
+    with zipfile.ZipFile(path) as archive:
+        return json.loads(archive.read("data")), path
 
 
 def safe_custom_objects(data: dict[str, Any], policies: dict[str, type]) -> dict[str, Any]:
