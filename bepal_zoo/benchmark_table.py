@@ -8,7 +8,7 @@ the algo unless a campaign plan named it otherwise) is played afresh on ``--n-ep
 256) of games seeded with ``--seed`` (default 1,000,000: training used the run's seed and seed + 10,000,
 so these games were never trained or evaluated on), with sampled actions, as the paper reports, and with
 greedy ones. The same games serve every run, so runs are compared on the same episodes. Results are kept
-in ``<run>/fresh_evaluations.json`` (keyed by the model's hash and the protocol), so the page is rebuilt
+in ``<run>/fresh_evaluations.json`` (keyed by the hash of the policy's weights and the protocol), so the page is rebuilt
 without replaying what has not changed.
 
 A run's score is its mean of the env's metric over the episodes; over seeds the page gives the mean and
@@ -32,6 +32,7 @@ import os
 import shutil
 import sys
 import warnings
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, cast
@@ -142,9 +143,11 @@ def _read_yaml(path: str) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------------------ fresh evaluations
-def _file_hash(path: str) -> str:
-    with open(path, "rb") as file:
-        return hashlib.sha256(file.read()).hexdigest()[:16]
+def _policy_hash(path: str) -> str:
+    """Hash of a model's policy weights: a compact copy (no optimizer state, as shipped) plays the same, so
+    the shipped agent reuses the evaluation its run folder stored."""
+    with zipfile.ZipFile(path) as archive:
+        return hashlib.sha256(archive.read("policy.pth")).hexdigest()[:16]
 
 
 def fresh_evaluation(
@@ -152,8 +155,11 @@ def fresh_evaluation(
 ) -> dict[str, np.ndarray]:
     """Per-episode results of ``run``'s final model on ``eval_env`` (cached in ``fresh_evaluations.json``)."""
     cache_path = os.path.join(run.folder, "fresh_evaluations.json")
-    cache = json.load(open(cache_path)) if os.path.isfile(cache_path) else {}
-    key = f"{eval_env}|{'greedy' if deterministic else 'stochastic'}|{n_episodes}|{seed}|{n_envs}|{_file_hash(run.model)}"
+    cache: dict[str, Any] = {}
+    if os.path.isfile(cache_path):
+        with open(cache_path) as file:
+            cache = json.load(file)
+    key = f"{eval_env}|{'greedy' if deterministic else 'stochastic'}|{n_episodes}|{seed}|{n_envs}|{_policy_hash(run.model)}"
     if key not in cache:
         model = BEPAL.load(run.model, device="cpu")
         kwargs = sensor_kwargs(run.env, run_env_kwargs(run.folder, run.env), eval_env)

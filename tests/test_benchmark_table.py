@@ -114,6 +114,19 @@ def test_the_median_seed_is_shipped_and_plays_with_enjoy(runs, tmp_path):
     assert len(results["steps_to_capture"]) == 4
 
 
+def test_a_shipped_agent_reuses_its_runs_stored_evaluations(runs, tmp_path, monkeypatch):
+    zoo = tmp_path / "zoo"
+    argv = ["-f", str(runs), "-o", str(tmp_path / "b.md"), "--n-episodes", "8", "--reps", "200"]
+    assert benchmark_table.main(argv) == 0  # the runs' evaluations, stored in their folders
+
+    def no_replay(*_args, **_kwargs):
+        raise AssertionError("the compact copy of an evaluated model was played again")
+
+    monkeypatch.setattr(benchmark_table, "evaluate_team_policy", no_replay)
+    assert benchmark_table.main([*argv, "--ship", str(zoo), "--min-seeds", "2"]) == 0
+    assert "| bepal | pp |" in (zoo / "README.md").read_text()
+
+
 def test_bad_arguments_give_one_line(tmp_path, capsys):
     assert benchmark_table.main(["-f", str(tmp_path / "none"), "-o", str(tmp_path / "b.md")]) == 2
     assert "No folder" in capsys.readouterr().err
