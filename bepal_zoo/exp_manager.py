@@ -72,7 +72,7 @@ class ExperimentManager:
         self.eval_env_kwargs = {**self.env_kwargs, **(getattr(args, "eval_env_kwargs", None) or {})}
         if args.seed is None:  # drawn, printed and saved, as rl-baselines3-zoo does, so any run can be repeated
             args.seed = distributed.broadcast_object(int(np.random.SeedSequence().generate_state(1)[0] % 2**31))
-            if distributed.is_main_process():
+            if self.is_main:
                 print(f"Seed: {args.seed} (drawn; --seed {args.seed} repeats this run)")
         self.seed = args.seed
         self.worker_seed = distributed.worker_seed(args.seed)
