@@ -26,6 +26,7 @@ import argparse
 import os
 import shlex
 import sys
+import warnings
 from typing import Any
 
 import numpy as np
@@ -68,6 +69,12 @@ class ExperimentManager:
         self.worker_n_envs = distributed.split_over_workers(self.n_envs, "n_envs")
         self.is_main = distributed.is_main_process()
         self.n_timesteps = args.n_timesteps or int(self.zoo.get("n_timesteps", 1_000_000))
+        teacher_steps = self.model_kwargs.get("teacher_steps")
+        if teacher_steps is not None and teacher_steps >= self.n_timesteps:
+            warnings.warn(
+                f"teacher_steps={teacher_steps} >= n_timesteps={self.n_timesteps}: the whole run is teacher warm-up",
+                stacklevel=2,
+            )
         self.env_kwargs = dict(self.zoo.get("env_kwargs", {}))
         self.eval_env_kwargs = {**self.env_kwargs, **(getattr(args, "eval_env_kwargs", None) or {})}
         if args.seed is None:  # drawn, printed and saved, as rl-baselines3-zoo does, so any run can be repeated
@@ -234,14 +241,14 @@ class ExperimentManager:
         if self.run_dir:
             run_folder.save_code_fingerprint(self.save_path, run_folder.code_fingerprint())
 
-    def learn(self, model: BEPAL) -> None:
+    def learn(self, model: BEPAL, callbacks: list[BaseCallback] | None = None) -> None:
         """Train to ``n_timesteps`` (a resumed run: the steps still missing), then save the final model.
 
         Stopped with Ctrl-C, a ``--run-folder`` run saves a checkpoint to continue from; other runs save
         their model as final, as rl-baselines3-zoo does. A run that fails saves nothing final.
         """
         resumed = self.resumed_from is not None
-        callbacks = self.callbacks()
+        callbacks = self.callbacks() if callbacks is None else callbacks
         try:
             model.learn(
                 self.n_timesteps - (self.resumed_from or 0),

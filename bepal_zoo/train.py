@@ -15,6 +15,7 @@ import argparse
 import contextlib
 import os
 import sys
+from collections.abc import Iterator
 
 from bepal_envs import get_spec, list_envs
 from bepal_zoo.common import distributed, run_folder
@@ -106,34 +107,67 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class SettingsError(ValueError):
+    """A bad option, setting or file found before training starts: the command prints it as one ``error:`` line."""
+
+
+@contextlib.contextmanager
+def settings_errors() -> Iterator[None]:
+    """Re-raise the errors of reading options, settings and files as :class:`SettingsError`."""
+    try:
+        yield
+    except (ValueError, FileNotFoundError, KeyError) as error:
+        message = str(error.args[0]) if isinstance(error, KeyError) and error.args else str(error)  # no repr quotes
+        raise SettingsError(message) from error
+
+
 def train(argv: list[str] | None = None) -> str:
-    """Run ``python -m bepal_zoo.train`` with ``argv``; returns the run folder ("" on workers but rank 0)."""
+    """Run ``python -m bepal_zoo.train`` with ``argv``; returns the run folder ("" on workers but rank 0).
+
+    Bad options, settings and files raise :class:`SettingsError` (a ``ValueError``) before training starts;
+    an error while training is raised as it is.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
-    args.hyperparams = parse_key_values(args.hyperparams)
-    args.env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
-    args.eval_env_kwargs = parse_key_values(args.eval_env_kwargs, "--eval-env-kwargs")
     joined = distributed.init_distributed()  # under torchrun: one of several data-parallel workers
     try:
-        manager = ExperimentManager(args, argv)
+        with settings_errors():
+            args.hyperparams = parse_key_values(args.hyperparams)
+            args.env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
+            args.eval_env_kwargs = parse_key_values(args.eval_env_kwargs, "--eval-env-kwargs")
+            manager = ExperimentManager(args, argv)
+            if args.run_folder and args.trained_agent:
+                raise ValueError("--run-folder continues its own checkpoints; it cannot be combined with --trained-agent")
         if args.optimize_hyperparameters:
             manager.setup_threads()
-            Tuner(manager).optimize()
+            with settings_errors():
+                tuner = Tuner(manager)
+                study = tuner.create_study() if distributed.is_main_process() else None
+            tuner.optimize(study)
             return os.path.join(args.log_folder, args.algo)
-        if args.run_folder and args.trained_agent:
-            raise ValueError("--run-folder continues its own checkpoints; it cannot be combined with --trained-agent")
         if manager.is_finished():
             print(f"Run {args.run_folder} is finished ({manager.n_timesteps} env-steps); nothing to train")
             return manager.save_path
         with run_folder.run_lock(args.run_folder) if args.run_folder else contextlib.nullcontext():
-            model = manager.setup_experiment()
+            with settings_errors():
+                model = manager.setup_experiment()
+                callbacks = manager.callbacks()
             manager.save_config()
-            manager.learn(model)
+            manager.learn(model, callbacks)
         return manager.save_path if manager.is_main else ""
     finally:
         if joined:
             distributed.shutdown_distributed()
 
 
+def main() -> None:
+    """The command: a settings error is one ``error:`` line and exit status 2, as argparse's own errors."""
+    try:
+        train()
+    except SettingsError as error:
+        print(f"bepal_zoo.train: error: {error}", file=sys.stderr)
+        sys.exit(2)
+
+
 if __name__ == "__main__":
-    train()
+    main()

@@ -21,6 +21,7 @@ import csv
 import math
 import os
 import random
+import socket
 import time
 import warnings
 from collections.abc import Callable
@@ -53,6 +54,78 @@ def make_sampler(name: str, n_startup_trials: int, seed: int | None) -> BaseSamp
     if name == "cmaes":
         return CmaEsSampler(n_startup_trials=n_startup_trials, seed=seed)
     raise choice_error("sampler", name, SAMPLERS)
+
+
+class TrialSeededSampler(BaseSampler):
+    """Draws trial ``n`` with its own sampler seeded ``seed + n``.
+
+    Trial numbers are unique within a study, so workers sharing a study and a restarted worker never repeat
+    another trial's draws (one shared seed made them draw the same values), and each trial's draws follow
+    from its number alone.
+    """
+
+    def __init__(self, factory: Callable[[int | None], BaseSampler], seed: int | None) -> None:
+        self.factory, self.seed = factory, seed
+        self._samplers: dict[int, BaseSampler] = {}
+
+    def _sampler(self, trial: optuna.trial.FrozenTrial) -> BaseSampler:
+        if trial.number not in self._samplers:
+            self._samplers[trial.number] = self.factory(None if self.seed is None else self.seed + trial.number)
+        return self._samplers[trial.number]
+
+    def infer_relative_search_space(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> dict[str, Any]:
+        return self._sampler(trial).infer_relative_search_space(study, trial)
+
+    def sample_relative(self, study: optuna.Study, trial: optuna.trial.FrozenTrial, search_space: dict[str, Any]) -> dict[str, Any]:
+        return self._sampler(trial).sample_relative(study, trial, search_space)
+
+    def sample_independent(
+        self, study: optuna.Study, trial: optuna.trial.FrozenTrial, param_name: str, param_distribution: Any
+    ) -> Any:
+        return self._sampler(trial).sample_independent(study, trial, param_name, param_distribution)
+
+    def before_trial(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        self._sampler(trial).before_trial(study, trial)
+
+    def after_trial(self, study: optuna.Study, trial: optuna.trial.FrozenTrial, state: Any, values: Any) -> None:
+        self._sampler(trial).after_trial(study, trial, state, values)
+        self._samplers.pop(trial.number, None)
+
+    def reseed_rng(self) -> None:
+        """Nothing to do: Optuna reseeds samplers so that parallel threads differ, which trial seeds already ensure."""
+
+
+def worker_name() -> str:
+    """``host:pid`` of this process, stored with each trial it runs."""
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def fail_orphaned_trials(study: optuna.Study) -> list[int]:
+    """Mark failed the RUNNING trials of this host whose process is gone (killed); return their numbers.
+
+    A killed worker's trial would otherwise stay RUNNING: forever in a journal file, for the heartbeat's grace
+    period in a database. Trials of other hosts are left to their heartbeat.
+    """
+    host, failed = socket.gethostname(), []
+    for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        owner = str(trial.user_attrs.get("worker", ""))
+        name, _, pid = owner.rpartition(":")
+        if name != host or not pid.isdigit() or _process_alive(int(pid)):
+            continue
+        # Optuna has no public call to fail another process's trial; its own stale-trial check does this
+        study._storage.set_trial_state_values(trial._trial_id, state=optuna.trial.TrialState.FAIL)
+        failed.append(trial.number)
+    return failed
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
 
 
 def make_pruner(name: str, n_startup_trials: int, n_evaluations: int) -> BasePruner:
@@ -137,17 +210,19 @@ class Tuner:
         study = optuna.create_study(
             study_name=self.study_name,
             storage=make_storage(args.storage),
-            sampler=make_sampler(args.sampler, args.n_startup_trials, seed),
+            sampler=TrialSeededSampler(lambda trial_seed: make_sampler(args.sampler, args.n_startup_trials, trial_seed), seed),
             pruner=make_pruner(args.pruner, args.n_startup_trials, args.n_evaluations),
             direction="maximize" if self.score[1] else "minimize",
             load_if_exists=True,
         )
-        if seed is not None and study.trials:  # a resumed study: new draws, not the first trials' again
-            study.sampler = make_sampler(args.sampler, args.n_startup_trials, seed + len(study.trials))
+        orphans = fail_orphaned_trials(study)
+        if orphans:
+            print(f"Study {self.study_name}: trials {orphans} lost their worker (killed); marked failed")
         return study
 
     def objective(self, trial: optuna.Trial) -> float:
         manager = self.manager
+        trial.set_user_attr("worker", worker_name())
         raw = sample_params(trial, manager.algo, manager.env_id, getattr(self.args, "search_space", "all"))
         # the YAML form (optimizer names, not classes), ready for hyperparams/<algo>.yml
         trial.set_user_attr("hyperparams", yaml.safe_dump(convert_params(raw, manager.hyperparams.get("policy_kwargs"))))
@@ -181,8 +256,11 @@ class Tuner:
             callback.evaluate()
         return callback.last_score
 
-    def optimize(self) -> optuna.Study | None:
-        """Run the trials (rank 0) or follow rank 0's trials (the other workers, which return None)."""
+    def optimize(self, study: optuna.Study | None = None) -> optuna.Study | None:
+        """Run the trials (rank 0) or follow rank 0's trials (the other workers, which return None).
+
+        :param study: the study to run (default: :meth:`create_study`'s)
+        """
         if distributed.world_size() > 1:
             if self.args.n_jobs != 1:
                 raise ValueError(f"--n-jobs {self.args.n_jobs}: under torchrun a trial uses every worker; use 1")
@@ -190,7 +268,7 @@ class Tuner:
                 while (raw := distributed.broadcast_object()) is not None:
                     self.run_trial(raw, trial=None)
                 return None
-        study = self.create_study()
+        study = study or self.create_study()
         n_trials = self.args.n_trials
         if getattr(self.args, "max_total_trials", None) is not None:
             finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)

@@ -12,6 +12,7 @@ learned baseline); ``clip_range`` set and ``n_epochs > 1`` is PPO.
 
 from __future__ import annotations
 
+import warnings
 from collections import deque
 from typing import Any, ClassVar, TypeVar, cast
 
@@ -153,6 +154,8 @@ class BEPAL(OnPolicyAlgorithm):
         self._last_state: TeamState | None = None
         self._last_agent_starts: np.ndarray | None = None
         self.ep_metric_buffer: dict[str, deque] = {}
+        if env is not None:
+            self._check_batch_size()
         if _init_setup_model:
             self._setup_model()
 
@@ -202,6 +205,7 @@ class BEPAL(OnPolicyAlgorithm):
         tb_log_name: str = "run",
         progress_bar: bool = False,
     ) -> tuple[int, BaseCallback]:
+        self._check_batch_size()  # again: a loaded model may learn on fewer games than it was built for
         env_reset = reset_num_timesteps or self._last_obs is None  # SB3 resets the env in these cases
         fresh = env_reset or self._last_state is None
         out = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
@@ -212,6 +216,19 @@ class BEPAL(OnPolicyAlgorithm):
             self._last_state = self.policy.initial_state(self.n_envs)
             self._last_agent_starts = np.zeros((self.n_envs, self.policy.n_agents), dtype=bool)
         return out
+
+    def _check_batch_size(self) -> None:
+        """Warn where minibatches (groups of games) do not split the rollout's games as ``batch_size`` says."""
+        if self.batch_size is None or self.n_envs % self.batch_size == 0:
+            return
+        if self.batch_size > self.n_envs:
+            message = f"batch_size={self.batch_size} exceeds n_envs={self.n_envs}: every epoch is one minibatch of all games"
+        else:  # as SB3's PPO: allowed, but the last minibatch is smaller
+            message = (
+                f"batch_size={self.batch_size} does not divide n_envs={self.n_envs}: every epoch ends with a "
+                f"minibatch of {self.n_envs % self.batch_size} games"
+            )
+        warnings.warn(message, stacklevel=1)  # one place: warned once, though checked at build and at learn
 
     # ------------------------------------------------------------------------------------------ rollouts
     def _to_tensor(self, array: np.ndarray, dtype: th.dtype = th.float32) -> th.Tensor:

@@ -7,6 +7,8 @@ advances all of them with one call; no Python loop runs over games or agents.
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 from abc import ABC, abstractmethod
 from functools import cache
 from typing import Any, ClassVar
@@ -34,6 +36,43 @@ def build_config(config_cls: type, defaults: dict[str, Any], overrides: dict[str
 def check_choice(kind: str, value: Any, choices: tuple[Any, ...]) -> None:
     if value not in choices:
         raise choice_error(kind, value, choices)
+
+
+def _is_integer(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_) and math.isfinite(value)
+
+
+# what a config field of each annotated type may hold, and how an error names it
+_FIELD_TYPES: dict[str, tuple[Any, str]] = {
+    "int": (_is_integer, "an integer"),
+    "float": (_is_real, "a finite number"),
+    "bool": (lambda v: isinstance(v, bool | np.bool_), "true or false"),
+    "str": (lambda v: isinstance(v, str), "a string"),
+}
+
+
+def _bounds(low: float | None, high: float | None) -> str:
+    if low is not None and high is not None:
+        return f" in [{low}, {high}]"
+    return f" >= {low}" if low is not None else f" <= {high}" if high is not None else ""
+
+
+def check_fields(config: Any, limits: dict[str, tuple[float | None, float | None]]) -> None:
+    """Raise on the first field of ``config`` of the wrong type or outside its ``(low, high)`` limits, naming it.
+
+    Types come from the dataclass annotations (``int``, ``float``, ``bool``, ``str``): a YAML ``'12'`` or
+    ``1.5`` for an integer, or ``'no'`` for a flag, would otherwise be accepted and misread by the rules.
+    """
+    for field in dataclasses.fields(config):
+        value = getattr(config, field.name)
+        valid, kind = _FIELD_TYPES.get(str(field.type), (lambda v: True, "any value"))
+        low, high = limits.get(field.name, (None, None))
+        if not valid(value) or (low is not None and value < low) or (high is not None and value > high):
+            raise ValueError(f"{type(config).__name__}.{field.name} must be {kind}{_bounds(low, high)}, got {value!r}")
 
 
 def gather_windows(padded: np.ndarray, rows: np.ndarray, cols: np.ndarray, vision: int) -> np.ndarray:
@@ -127,7 +166,8 @@ class BatchedGame(ABC):
         valid = {f.name for f in dataclasses.fields(self.config)}
         if name not in valid:
             raise choice_error(f"parameter of {type(self.config).__name__}:", name, valid)
-        setattr(self.config, name, type(getattr(self.config, name))(value))
+        checked = dataclasses.replace(self.config, **{name: value})  # runs the config's checks on the new value
+        setattr(self.config, name, getattr(checked, name))
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Start new episodes in the games where ``mask`` is true (all games when ``mask`` is None)."""
@@ -180,9 +220,18 @@ class BatchedGame(ABC):
         """Release what the game holds (worker processes); nothing for in-process games."""
 
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
+        """``actions`` as int64 after checking shape, type and range (NaN or 2.5 must not step a game)."""
         actions = np.asarray(actions)
         if actions.shape != (self.n_envs, self.n_agents):
             raise ValueError(f"actions must have shape {(self.n_envs, self.n_agents)}, got {actions.shape}")
+        if actions.dtype.kind not in "iu":
+            wrong = np.ones(actions.shape, dtype=bool) if actions.dtype.kind != "f" else ~np.isfinite(actions)
+            if actions.dtype.kind == "f":
+                wrong |= np.isfinite(actions) & (actions != np.round(actions))  # 2.5 is no action; 2.0 is 2
+            if wrong.any():
+                raise ValueError(
+                    f"actions must be integers in [0, {self.n_actions}), got {actions[wrong][0].item()!r} (dtype {actions.dtype})"
+                )
         if actions.size and (actions.min() < 0 or actions.max() >= self.n_actions):
             raise ValueError(f"actions must lie in [0, {self.n_actions}), got values in [{actions.min()}, {actions.max()}]")
         return actions.astype(np.int64, copy=False)

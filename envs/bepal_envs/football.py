@@ -38,7 +38,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from bepal_envs.core import BatchedGame, check_choice
+from bepal_envs.core import BatchedGame, check_choice, check_fields
 
 #: the 19 actions of gfootball's default set, in order
 ACTIONS = (
@@ -100,9 +100,10 @@ class FootballConfig:
     n_workers: int = 2
 
     def __post_init__(self) -> None:
+        check_fields(self, {"vision_radius": (0.0, None), "max_steps": (1, None), "n_workers": (1, None)})
         check_choice("rewards", self.rewards, REWARDS)
-        if not self.vision_radius > 0 or self.max_steps < 1 or self.n_workers < 1:
-            raise ValueError(f"Invalid Google Research Football parameters: {self}")
+        if self.vision_radius == 0:
+            raise ValueError("FootballConfig.vision_radius must be > 0, got 0")
 
 
 def _import_gfootball() -> Any:

@@ -7,6 +7,7 @@ are in play. At the end of an episode each agent's info carries the episode metr
 
 from __future__ import annotations
 
+import numbers
 from typing import Any, ClassVar
 
 import numpy as np
@@ -70,7 +71,7 @@ class TeamParallelEnv(ParallelEnv):
         unknown = set(actions) - set(self.possible_agents)
         if unknown:
             raise choice_error("agent", sorted(unknown)[0], self.possible_agents)
-        joint = np.array([[int(actions.get(agent, self.game.noop_action)) for agent in self.possible_agents]])
+        joint = np.array([[self._action(agent, actions.get(agent, self.game.noop_action)) for agent in self.possible_agents]])
         rewards, terminated = self.game.step(joint)
         truncated = bool(self.game.t[0] >= self.game.max_steps) and not bool(terminated[0])
         obs, infos = self._observations(), self._infos()
@@ -87,6 +88,14 @@ class TeamParallelEnv(ParallelEnv):
             {agent: truncated for agent in agents},
             infos,
         )
+
+    def _action(self, agent: str, value: Any) -> int:
+        """One agent's action as an int: an integer (or whole float) in range; NaN, 2.5, True, "1" are refused."""
+        scalar = value.item() if isinstance(value, np.ndarray) and value.ndim == 0 else value
+        whole = isinstance(scalar, numbers.Integral) or (isinstance(scalar, numbers.Real) and float(scalar).is_integer())
+        if isinstance(scalar, bool | np.bool_) or not whole or not 0 <= scalar < self.game.n_actions:
+            raise ValueError(f"the action of {agent} must be an integer in [0, {self.game.n_actions}), got {value!r}")
+        return int(scalar)
 
     def state(self) -> np.ndarray:
         """Global state: the normalised entity positions (the belief-target positions), flattened."""

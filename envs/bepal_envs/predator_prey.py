@@ -28,6 +28,7 @@ from bepal_envs.core import (
     MOVES,
     BatchedGame,
     check_choice,
+    check_fields,
     gather_windows,
     mean_pool,
     paint_cells,
@@ -39,6 +40,18 @@ PREY_RULES = ("mmss", "threatened")
 OBS_ENCODINGS = ("compact", "ic3net")
 COMPACT_CHANNELS = 4  # outside, wall, prey, other predators
 STAY = 4
+
+
+# the valid range of each numeric PredatorPreyConfig field (types come from its annotations)
+LIMITS: dict[str, tuple[float | None, float | None]] = {
+    "grid_size": (3, None),
+    "n_predators": (1, None),
+    "vision": (0, None),
+    "n_obstacles": (0, None),
+    "max_steps": (1, None),
+    "belief_grid_size": (1, None),
+    "recency_decay": (0.0, 1.0),
+}
 
 
 @dataclass
@@ -76,10 +89,9 @@ class PredatorPreyConfig:
     prey_reward: float = 0.05
 
     def __post_init__(self) -> None:
+        check_fields(self, LIMITS)
         check_choice("prey_rule", self.prey_rule, PREY_RULES)
         check_choice("obs_encoding", self.obs_encoding, OBS_ENCODINGS)
-        if self.grid_size < 3 or self.n_predators < 1 or self.vision < 0 or self.max_steps < 1:
-            raise ValueError(f"Invalid Predator-Prey sizes: {self}")
         if self.n_obstacles > 0 and max(3, self.n_obstacles // 2) >= self.grid_size:
             raise ValueError(f"n_obstacles={self.n_obstacles} gives walls longer than the grid ({self.grid_size})")
         if self.belief_grid and self.belief_grid_size > self.grid_size:

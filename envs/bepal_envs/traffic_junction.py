@@ -27,13 +27,23 @@ from typing import NamedTuple
 
 import numpy as np
 
-from bepal_envs.core import BatchedGame, check_choice, gather_windows, paint_cells, random_argmax
+from bepal_envs.core import BatchedGame, check_choice, check_fields, gather_windows, paint_cells, random_argmax
 
 LAYOUTS = ("easy", "medium", "hard")
 OBS_ENCODINGS = ("compact", "ic3net")
 GAS, BRAKE = 0, 1
 HEADINGS = np.array([[-1, 0], [0, 1], [1, 0], [0, -1]], dtype=np.int64)  # N, E, S, W
 SOUTH, NORTH, EAST, WEST = (1, 0), (-1, 0), (0, 1), (0, -1)
+
+
+# the valid range of each numeric TrafficJunctionConfig field (types come from its annotations)
+LIMITS: dict[str, tuple[float | None, float | None]] = {
+    "grid_size": (3, None),
+    "n_cars": (1, None),
+    "add_rate": (0.0, 1.0),
+    "vision": (0, None),
+    "max_steps": (1, None),
+}
 
 
 @dataclass
@@ -62,6 +72,7 @@ class TrafficJunctionConfig:
     collision_penalty: float = -10.0
 
     def __post_init__(self) -> None:
+        check_fields(self, LIMITS)
         check_choice("layout", self.layout, LAYOUTS)
         check_choice("obs_encoding", self.obs_encoding, OBS_ENCODINGS)
         D = self.grid_size
@@ -71,8 +82,6 @@ class TrafficJunctionConfig:
                 f"grid_size={D} does not fit layout {self.layout!r} "
                 "(easy: odd >= 3, medium: even >= 6, hard: multiple of 3 >= 9)"
             )
-        if not 0.0 <= self.add_rate <= 1.0 or self.n_cars < 1 or self.max_steps < 1 or self.vision < 0:
-            raise ValueError(f"Invalid Traffic Junction parameters: {self}")
 
 
 class Network(NamedTuple):

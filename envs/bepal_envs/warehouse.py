@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from bepal_envs.core import BatchedGame, check_choice, gather_windows, paint_cells, paint_marks
+from bepal_envs.core import BatchedGame, check_choice, check_fields, gather_windows, paint_cells, paint_marks
 
 SIZES = {"tiny": (1, 3), "small": (2, 3), "medium": (2, 5), "large": (3, 5)}
 REWARD_TYPES = ("individual", "global", "two_stage")
@@ -35,6 +35,17 @@ _MOVES = np.array([[-1, 0], [1, 0], [0, -1], [0, 1]])
 # clockwise order UP, RIGHT, DOWN, LEFT and the position of each direction in it
 _CLOCKWISE = np.array([0, 3, 1, 2])
 _CLOCK_POS = np.argsort(_CLOCKWISE)
+
+
+# the valid range of each numeric WarehouseConfig field (types come from its annotations)
+LIMITS: dict[str, tuple[float | None, float | None]] = {
+    "n_agents": (1, None),
+    "request_queue_size": (1, None),
+    "sensor_range": (0, None),
+    "column_height": (1, None),
+    "max_steps": (1, None),
+    "n_workers": (1, None),
+}
 
 
 @dataclass
@@ -63,12 +74,9 @@ class WarehouseConfig:
     n_workers: int = 1
 
     def __post_init__(self) -> None:
+        check_fields(self, LIMITS)
         check_choice("size", self.size, tuple(SIZES))
         check_choice("reward_type", self.reward_type, REWARD_TYPES)
-        if self.n_agents < 1 or self.request_queue_size < 1 or self.sensor_range < 0 or self.max_steps < 1:
-            raise ValueError(f"Invalid Robotic Warehouse parameters: {self}")
-        if self.n_workers < 1:
-            raise ValueError(f"n_workers must be >= 1, got {self.n_workers}")
 
 
 def _warehouse_class() -> type:

@@ -1,0 +1,206 @@
+"""Bad input and faults: each case ends in one clear line naming the bad value, or in a safe outcome."""
+
+import json
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import optuna
+import pytest
+
+from bepal_envs import make_env, make_game, make_vec_env
+from bepal_zoo import BEPAL
+from bepal_zoo import train as train_module
+from bepal_zoo.common import run_folder
+from bepal_zoo.exp_manager import ExperimentManager
+from bepal_zoo.tuning import TrialSeededSampler, fail_orphaned_trials, make_sampler
+
+
+def one_line(error: BaseException) -> str:
+    message = str(error)
+    assert "\n" not in message and "Traceback" not in message, message
+    return message
+
+
+# ------------------------------------------------------------------------------------------ env settings
+@pytest.mark.parametrize(
+    "env_id, field, value, expected",
+    [
+        ("pp", "grid_size", "12", "PredatorPreyConfig.grid_size must be an integer >= 3, got '12'"),
+        ("pp", "grid_size", True, "PredatorPreyConfig.grid_size must be an integer >= 3, got True"),
+        ("pp", "vision", 1.5, "PredatorPreyConfig.vision must be an integer >= 0, got 1.5"),
+        ("pp", "n_obstacles", -3, "PredatorPreyConfig.n_obstacles must be an integer >= 0, got -3"),
+        ("pp", "moving_prey", "no", "PredatorPreyConfig.moving_prey must be true or false, got 'no'"),
+        ("pp", "belief_grid_size", 0, "PredatorPreyConfig.belief_grid_size must be an integer >= 1, got 0"),
+        ("pp", "recency_decay", -1, "PredatorPreyConfig.recency_decay must be a finite number in [0.0, 1.0], got -1"),
+        ("pp", "step_penalty", float("nan"), "PredatorPreyConfig.step_penalty must be a finite number, got nan"),
+        ("pp", "prey_rule", "flee", "Unknown prey_rule 'flee'; valid choices: mmss, threatened"),
+        ("tj-hard", "add_rate", 1.5, "TrafficJunctionConfig.add_rate must be a finite number in [0.0, 1.0], got 1.5"),
+        ("tj-hard", "n_cars", 0, "TrafficJunctionConfig.n_cars must be an integer >= 1, got 0"),
+        ("tj-hard", "grid_size", 10, "grid_size=10 does not fit layout 'hard'"),
+        ("rware", "n_agents", 0, "WarehouseConfig.n_agents must be an integer >= 1, got 0"),
+        ("rware", "sensor_range", -1, "WarehouseConfig.sensor_range must be an integer >= 0, got -1"),
+        ("rware", "normalised_coordinates", 1, "WarehouseConfig.normalised_coordinates must be true or false, got 1"),
+    ],
+)
+def test_an_env_setting_of_the_wrong_type_or_range_is_named(env_id, field, value, expected):
+    with pytest.raises(ValueError) as error:
+        make_game(env_id, 2, **{field: value})
+    assert one_line(error.value).startswith(expected)
+
+
+def test_set_param_runs_the_config_checks_and_keeps_the_old_value_on_error():
+    game = make_game("tj-hard-add0.1", 2)
+    with pytest.raises(ValueError, match=r"add_rate must be a finite number in \[0.0, 1.0\], got 5.0"):
+        game.set_param("add_rate", 5.0)  # a curriculum overshooting its end
+    assert game.config.add_rate == 0.1
+    game.set_param("add_rate", 0.2)
+    assert game.config.add_rate == 0.2
+
+
+# ------------------------------------------------------------------------------------------ actions
+BAD_ACTIONS = [(np.nan, "nan"), (np.inf, "inf"), (2.5, "2.5"), (True, "True")]
+
+
+@pytest.mark.parametrize("env_id", ["pp", "tj-easy", "rware"])
+@pytest.mark.parametrize("value, shown", BAD_ACTIONS)
+def test_batched_games_refuse_non_integer_actions(env_id, value, shown):
+    game = make_game(env_id, 2, seed=0, **({"n_workers": 1} if env_id == "rware" else {}))
+    game.reset()
+    actions = np.full((2, game.n_agents), value)
+    with pytest.raises(ValueError) as error:
+        game.step(actions)
+    assert one_line(error.value).startswith(f"actions must be integers in [0, {game.n_actions}), got {shown}")
+    game.step(np.ones((2, game.n_agents)))  # a float array of whole numbers is a valid action array
+
+
+@pytest.mark.parametrize("value", [np.nan, 2.5, True, "1", 7, -1])
+def test_the_parallel_env_refuses_bad_actions_naming_the_agent(value):
+    env = make_env("pp")
+    env.reset(seed=0)
+    actions = {agent: 0 for agent in env.possible_agents}
+    actions["predator_2"] = value
+    with pytest.raises(ValueError) as error:
+        env.step(actions)
+    assert one_line(error.value) == f"the action of predator_2 must be an integer in [0, 5), got {value!r}"
+    env.step({agent: a for agent, a in zip(env.possible_agents, [np.int64(1), 2.0, np.array(3), 4, 0], strict=True)})
+
+
+# ------------------------------------------------------------------------------------------ learner settings
+def test_a_batch_larger_than_the_rollout_or_an_uneven_one_is_warned():
+    with pytest.warns(UserWarning, match="batch_size=16 exceeds n_envs=8: every epoch is one minibatch of all games"):
+        BEPAL("TarMACPolicy", make_vec_env("pp", 8), batch_size=16)
+    with pytest.warns(UserWarning, match="batch_size=3 does not divide n_envs=8: every epoch ends with a minibatch of 2"):
+        BEPAL("TarMACPolicy", make_vec_env("pp", 8), batch_size=3)
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--hyperparams", "gamma:2"], "Bad hyperparameter gamma: 2; it must be a number in [0, 1]"),
+        (["--hyperparams", "n_envs:abc"], "Bad hyperparameter n_envs: 'abc'; it must be an integer >= 1"),
+        (["--env-kwargs", "vision:1.5"], "PredatorPreyConfig.vision must be an integer >= 0, got 1.5"),
+        (["--env-kwargs", "colour:red"], "Unknown override for PredatorPreyConfig: 'colour'"),
+        (["-i", "missing.zip"], "--trained-agent 'missing.zip' is not a file"),
+        (["--hyperparams", "curriculum:{vision: [1]}"], "curriculum vision: expected [start, end, fraction], got [1.0]"),
+        (["--hyperparams", "oops"], "--hyperparams"),
+    ],
+)
+def test_train_prints_a_bad_setting_as_one_error_line(tmp_path, monkeypatch, capsys, flags, message):
+    argv = ["train", "--algo", "tarmac", "--env", "pp", "-n", "640", "-f", str(tmp_path), "--seed", "1"]
+    monkeypatch.setattr(sys, "argv", [*argv, "--n-envs", "8", *flags])
+    with pytest.raises(SystemExit) as exit_:
+        train_module.main()
+    assert exit_.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bepal_zoo.train: error: ") and message in lines[0], lines
+    assert not list(tmp_path.rglob("*.zip"))
+
+
+def test_a_teacher_warm_up_as_long_as_the_run_is_warned(tmp_path):
+    argv = ["--algo", "bepal", "--env", "rware", "-n", "500", "-f", str(tmp_path), "--seed", "1"]
+    args = train_module.build_parser().parse_args(argv)
+    args.hyperparams = {"teacher_steps": 1000}
+    with pytest.warns(UserWarning, match="teacher_steps=1000 >= n_timesteps=500: the whole run is teacher warm-up"):
+        ExperimentManager(args, argv)
+
+
+# ------------------------------------------------------------------------------------------ tuning
+def test_workers_sharing_a_study_with_one_seed_draw_different_trials_and_a_trial_number_its_own(tmp_path):
+    storage = f"sqlite:///{tmp_path}/study.db"
+
+    def worker():
+        sampler = TrialSeededSampler(lambda seed: make_sampler("random", 5, seed), seed=7)
+        return optuna.create_study(study_name="s", storage=storage, sampler=sampler, load_if_exists=True)
+
+    first, second = worker(), worker()  # two workers (or one restarted) started with --seed 7
+    draws = {}
+    for study in (first, second, first, second):
+        trial = study.ask()
+        draws[trial.number] = trial.suggest_float("x", 0.0, 1.0)
+        study.tell(trial, 0.0)
+    assert len(set(draws.values())) == 4
+    replay = optuna.create_study(sampler=TrialSeededSampler(lambda seed: make_sampler("random", 5, seed), seed=7))
+    assert replay.ask().suggest_float("x", 0.0, 1.0) == draws[0]  # trial 0 draws as trial 0 did
+
+
+def test_a_killed_workers_running_trial_is_failed_at_the_next_start(tmp_path):
+    study = optuna.create_study(storage=f"sqlite:///{tmp_path}/study.db")
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    orphan, alive, foreign = study.ask(), study.ask(), study.ask()
+    orphan.set_user_attr("worker", f"{socket.gethostname()}:{dead.pid}")
+    alive.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+    foreign.set_user_attr("worker", f"another-host:{dead.pid}")
+    assert fail_orphaned_trials(study) == [orphan.number]
+    states = [trial.state.name for trial in study.trials]
+    assert states == ["FAIL", "RUNNING", "RUNNING"]
+
+
+# ------------------------------------------------------------------------------------------ kill -9
+def files_under_final_names_load(folder: str) -> int:
+    """Open every file a run keeps under a final name; return how many models loaded."""
+    models = 0
+    for name in os.listdir(folder):
+        path = os.path.join(folder, name)
+        if name.endswith(".zip"):
+            BEPAL.load(path)
+            models += 1
+        elif name.endswith(".npz"):
+            assert len(np.load(path)["timesteps"]) >= 0
+        elif name == "status.json":
+            json.load(open(path))
+    for _, path in run_folder.checkpoints(folder):
+        BEPAL.load(path)
+    return models
+
+
+def test_kill_9_at_random_moments_never_leaves_a_broken_file_under_a_final_name(tmp_path):
+    folder = str(tmp_path / "run")
+    command = [
+        sys.executable, "-m", "bepal_zoo.train", "--algo", "tarmac", "--env", "pp", "--seed", "1", "-n", "3840",
+        "--run-folder", folder, "--save-freq", "320", "--eval-freq", "320", "--eval-episodes", "8", "--verbose", "0",
+        "--num-threads", "1", "--hyperparams", "n_envs:8", "batch_size:4",
+    ]  # fmt: skip
+    delays = random.Random(0)
+    kills = 0
+    while kills < 4:
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(delays.uniform(1.5, 6.0))
+        if process.poll() is not None:  # finished before this kill
+            break
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+        kills += 1
+        if os.path.isdir(folder):
+            files_under_final_names_load(folder)
+    assert subprocess.run(command, capture_output=True, timeout=300).returncode == 0
+    assert kills >= 2  # the test did kill the run mid-way several times
+    assert files_under_final_names_load(folder) >= 2  # pp.zip, best_model.zip (and the checkpoints)
+    steps = np.load(os.path.join(folder, "evaluations.npz"))["timesteps"]
+    assert list(steps) == list(range(320, 3841, 320))  # one curve, every evaluation once, whatever the kills
