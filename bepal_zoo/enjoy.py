@@ -39,6 +39,8 @@ from bepal_zoo.train import env_id
 from bepal_zoo.utils import ALGOS, get_latest_run_id
 
 DEFAULT_FOLDER = "bepal-trained-agents"
+# the zoo of the checkout this package runs from (an editable install), found from any working directory
+CHECKOUT_ZOO = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), DEFAULT_FOLDER)
 METRIC_NAMES = {"r": "r (team return)", "l": "l (length)"}
 
 
@@ -71,11 +73,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def find_run(folder: str, algo: str, env_id: str, exp_id: int = 0) -> str:
-    """The run folder ``<folder>/<algo>/<env_id>_<exp_id>`` (``exp_id`` 0: the latest), or an error naming what exists."""
+    """The run folder ``<folder>/<algo>/<env_id>_<exp_id>`` (``exp_id`` 0: the latest), or an error naming what exists.
+
+    The default folder, ``bepal-trained-agents``, is looked for in the working directory, then in the checkout
+    the package runs from.
+    """
+    if folder == DEFAULT_FOLDER and not os.path.isdir(folder) and os.path.isdir(CHECKOUT_ZOO):
+        folder = CHECKOUT_ZOO
     if not os.path.isdir(folder):
-        raise FileNotFoundError(
-            f"No folder {folder!r}: pass the root of the run folders with -f (bepal_zoo.train writes them to logs: -f logs)"
+        hint = (
+            f"download an agent with python -m bepal_zoo.load_from_hub --algo {algo} --env {env_id} (it writes "
+            f"{DEFAULT_FOLDER}/), or pass your run folders with -f (bepal_zoo.train writes them to logs: -f logs)"
         )
+        raise FileNotFoundError(f"No folder {folder!r} here or in a checkout: {hint}")
     runs = {int(suffix): path for path in run_folders(folder, algo, env_id) if (suffix := path.rsplit("_", 1)[1]).isdigit()}
     if not runs:
         algos = [name for name in ALGOS if run_folders(folder, name, env_id)]

@@ -65,6 +65,8 @@ class ExperimentManager:
             hyperparams["env_kwargs"] = env_kwargs
         self.hyperparams = hyperparams
         self.zoo, self.model_kwargs = split_hyperparams(self.algo, hyperparams)
+        if getattr(args, "device", None):
+            self.model_kwargs["device"] = args.device
         self.n_envs = args.n_envs or int(self.zoo.get("n_envs", 64))  # games of all workers together
         self.worker_n_envs = distributed.split_over_workers(self.n_envs, "n_envs")
         self.is_main = distributed.is_main_process()
@@ -149,6 +151,11 @@ class ExperimentManager:
     def setup_experiment(self) -> BEPAL:
         self.setup_threads()
         checkpoint = self.resume_checkpoint()
+        if self.is_main and self.args.verbose:  # as rl-baselines3-zoo: what this run trains with, and where
+            print(f"Hyperparameters of {self.algo} on {self.env_id}:")
+            settings = {**self.hyperparams, "n_timesteps": self.n_timesteps, "n_envs": self.n_envs}
+            print(yaml.safe_dump(settings, sort_keys=True).rstrip())
+            print(f"Seed: {self.seed}; run folder: {self.save_path}")
         env = self.create_envs(self.worker_n_envs)
         model_kwargs = self.worker_kwargs(self.model_kwargs)
         load_path = checkpoint[1] if checkpoint else self.args.trained_agent
@@ -253,6 +260,7 @@ class ExperimentManager:
             model.learn(
                 self.n_timesteps - (self.resumed_from or 0),
                 callback=callbacks,
+                log_interval=max(getattr(self.args, "log_interval", -1), 1),
                 progress_bar=self.args.progress and self.is_main,
                 reset_num_timesteps=not (self.args.trained_agent or resumed),
                 tb_log_name=f"{self.env_id}_{os.path.basename(self.save_path)}" if self.is_main else self.env_id,

@@ -17,12 +17,14 @@ import os
 import sys
 from collections.abc import Iterator
 
+import torch as th
+
 from bepal_envs import get_spec, list_envs
 from bepal_zoo.common import distributed, run_folder
 from bepal_zoo.exp_manager import ExperimentManager
 from bepal_zoo.hyperparams_opt import SEARCH_SPACES
 from bepal_zoo.tuning import PRUNERS, SAMPLERS, Tuner
-from bepal_zoo.utils import ALGOS, PROTOCOLS, parse_key_values
+from bepal_zoo.utils import ALGOS, PROTOCOLS, add_env_packages_argument, import_env_packages, parse_key_values
 
 
 def env_id(value: str) -> str:
@@ -43,6 +45,16 @@ def positive_int(value: str) -> int:
     if number < 1:
         raise argparse.ArgumentTypeError(f"{number} is not >= 1")
     return number
+
+
+def torch_device(value: str) -> str:
+    """An argparse type: a device torch knows (``cpu``, ``cuda``, ``cuda:1``, ...) or ``auto``."""
+    if value != "auto":
+        try:
+            th.device(value)
+        except RuntimeError as error:
+            raise argparse.ArgumentTypeError(str(error).split("\n")[0]) from None
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -66,7 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="write the run into this folder; called again, continue it from its latest checkpoint (one curve)",
     )
-    parser.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE", help="override YAML values")
+    parser.add_argument(
+        "--hyperparams", "-params", nargs="+", default=[], metavar="KEY:VALUE", help="override YAML values"
+    )
     parser.add_argument(
         "--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="env settings, merged over the YAML's env_kwargs"
     )
@@ -82,7 +96,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--n-envs", type=int, default=0, help="games per batch (override)")
     parser.add_argument("--num-threads", type=int, default=0, help="torch and BLAS threads (0: YAML value or their defaults)")
-    parser.add_argument("--progress", action="store_true", help="show a progress bar")
+    parser.add_argument("-P", "--progress", action="store_true", help="show a progress bar")
+    parser.add_argument("--device", type=torch_device, default=None, help="torch device: cpu, cuda, cuda:1, auto (default: YAML's, else cpu)")
+    parser.add_argument(
+        "--log-interval", type=int, default=-1, help="log every n rollouts (<= 0: every rollout, the default)"
+    )
+    add_env_packages_argument(parser)
     parser.add_argument("--verbose", type=int, default=1, choices=[0, 1, 2])
     tuning = parser.add_argument_group("hyperparameter tuning (Optuna)")
     tuning.add_argument("-optimize", "--optimize-hyperparameters", action="store_true", help="run an Optuna study")
@@ -128,6 +147,7 @@ def train(argv: list[str] | None = None) -> str:
     an error while training is raised as it is.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
+    import_env_packages(argv)  # before the parser checks --env: they register env ids
     args = build_parser().parse_args(argv)
     joined = distributed.init_distributed()  # under torchrun: one of several data-parallel workers
     try:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
 import glob
+import importlib
 import inspect
 import math
 import os
@@ -201,8 +203,8 @@ def split_hyperparams(algo: str, hyperparams: dict[str, Any]) -> tuple[dict[str,
 
 
 def hyperparams_dir() -> str:
-    """The ``hyperparams/`` folder of the repository (next to the package)."""
-    return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "hyperparams")
+    """The zoo's ``hyperparams/`` folder: package data in a wheel, a link to the repository's in a checkout."""
+    return os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 
 
 def get_latest_run_id(log_path: str, env_id: str) -> int:
@@ -229,6 +231,28 @@ def reserve_run_folder(log_path: str, env_id: str) -> str:
             return path
         except FileExistsError:
             run_id += 1
+
+
+def add_env_packages_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--env-packages",
+        nargs="+",
+        default=[],
+        metavar="MODULE",
+        help="modules to import first, which register extra env ids (bepal_envs.register_env), as rl-zoo's --gym-packages",
+    )
+
+
+def import_env_packages(argv: list[str]) -> None:
+    """Import the modules named by ``--env-packages`` in ``argv``, before the parser checks ``--env``."""
+    pre = argparse.ArgumentParser(add_help=False, allow_abbrev=False)  # --env is not --env-packages
+    add_env_packages_argument(pre)
+    known, _ = pre.parse_known_args(argv)
+    for module in known.env_packages:
+        try:
+            importlib.import_module(module)
+        except ImportError as error:
+            raise SystemExit(f"error: --env-packages {module}: {error}") from None
 
 
 def parse_key_values(items: list[str], option: str = "--hyperparams") -> dict[str, Any]:

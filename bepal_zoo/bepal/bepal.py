@@ -195,7 +195,8 @@ class BEPAL(OnPolicyAlgorithm):
     def _excluded_save_params(self) -> list[str]:
         # the rollout position is not saved: a loaded model starts fresh episodes in whatever env it gets
         rollout = ["_last_obs", "_last_episode_starts", "_last_state", "_last_agent_starts", "ep_metric_buffer"]
-        return [*super()._excluded_save_params(), *rollout, "clip_range_schedule", "imitation_schedule", "teacher_schedule"]
+        schedules = ["clip_range_schedule", "imitation_schedule", "teacher_schedule"]
+        return [*super()._excluded_save_params(), *rollout, *schedules, "_batch_size_warning"]
 
     def _setup_learn(
         self,
@@ -228,7 +229,9 @@ class BEPAL(OnPolicyAlgorithm):
                 f"batch_size={self.batch_size} does not divide n_envs={self.n_envs}: every epoch ends with a "
                 f"minibatch of {self.n_envs % self.batch_size} games"
             )
-        warnings.warn(message, stacklevel=1)  # one place: warned once, though checked at build and at learn
+        if getattr(self, "_batch_size_warning", None) != message:  # checked at build and at learn: warned once
+            warnings.warn(message, stacklevel=3)
+            self._batch_size_warning = message
 
     # ------------------------------------------------------------------------------------------ rollouts
     def _to_tensor(self, array: np.ndarray, dtype: th.dtype = th.float32) -> th.Tensor:

@@ -13,7 +13,7 @@ from typing import Any
 
 from bepal_envs.core import BatchedGame
 from bepal_envs.parallel_env import TeamParallelEnv
-from bepal_envs.registry import ENV_SPECS, get_spec, list_envs, make_game
+from bepal_envs.registry import ENV_SPECS, get_spec, list_envs, make_game, register_env
 from bepal_envs.vec_env import TeamVecEnv, register_with_sb3
 
 __version__ = "0.1.0"
@@ -28,6 +28,7 @@ __all__ = [
     "make_env",
     "make_game",
     "make_vec_env",
+    "register_env",
 ]
 
 

@@ -92,6 +92,21 @@ ENV_SPECS["grf-3v1"] = EnvSpec(
 )
 
 
+def register_env(
+    env_id: str, game: type[BatchedGame], config: type, defaults: dict[str, Any] | None = None, description: str = ""
+) -> None:
+    """Make a batched game available under ``env_id`` to ``make_game``, ``make_vec_env`` and the commands.
+
+    A module that calls this at import is named to the commands with ``--env-packages MODULE``. Registering
+    the same spec again is a no-op; another spec under a taken id is refused.
+    """
+    spec = EnvSpec(game, config, dict(defaults or {}), description or env_id)
+    taken = ENV_SPECS.get(env_id) or _rware_spec(env_id)
+    if taken is not None and taken != spec:
+        raise ValueError(f"env id {env_id!r} is taken by {taken.game.__name__}; choose another id")
+    ENV_SPECS[env_id] = spec
+
+
 def env_family(env_id: str) -> str:
     """The id whose settings a parametric id shares (``rware-small-6ag`` -> ``rware``); others are their own."""
     return "rware" if _RWARE_ID.fullmatch(env_id) else env_id

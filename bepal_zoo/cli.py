@@ -1,0 +1,50 @@
+"""The ``bepal_zoo`` console command: ``bepal_zoo train ...`` runs ``python -m bepal_zoo.train ...``, and so on.
+
+rl-baselines3-zoo's ``rl_zoo3 train|enjoy|...`` in the same way: each subcommand runs its module as
+``python -m`` does, with the remaining arguments.
+"""
+
+from __future__ import annotations
+
+import runpy
+import sys
+
+COMMANDS = {
+    "train": ("bepal_zoo.train", "train an agent, tune it with Optuna"),
+    "enjoy": ("bepal_zoo.enjoy", "play a trained agent"),
+    "campaign": ("bepal_zoo.campaign", "train a plan of runs, resumably"),
+    "benchmark-table": ("bepal_zoo.benchmark_table", "score runs, write benchmark.md, ship the zoo"),
+    "benchmark": ("bepal_zoo.benchmark", "measure training speed"),
+    "transfer": ("bepal_zoo.transfer", "play agents on other envs (Table 3)"),
+    "beliefs": ("bepal_zoo.beliefs", "draw an agent's decoded beliefs over an episode"),
+    "belief-correlation": ("bepal_zoo.belief_correlation", "belief accuracy against performance, episode by episode"),
+    "plot-curves": ("bepal_zoo.plots.curves", "learning curves of several algorithms and envs"),
+    "plot-learning-curves": ("bepal_zoo.plots.learning_curves", "learning curves of zoo runs, each seed and their mean"),
+    "plot-summary": ("bepal_zoo.plots.summary", "budget, wall time, last and best evaluation of each run"),
+    "plot-table": ("bepal_zoo.plots.table", "final scores in the paper's Table 1 layout"),
+    "push-to-hub": ("bepal_zoo.push_to_hub", "upload an agent to the Hugging Face Hub"),
+    "load-from-hub": ("bepal_zoo.load_from_hub", "download an agent from the Hugging Face Hub"),
+}
+
+
+def usage() -> str:
+    lines = ["usage: bepal_zoo COMMAND [ARGS ...]   (bepal_zoo COMMAND -h: its options)", "", "commands:"]
+    lines += [f"  {name:<22}{text}" for name, (_, text) in COMMANDS.items()]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(usage())
+        return
+    command = argv[0]
+    if command not in COMMANDS:
+        print(f"bepal_zoo: error: unknown command {command!r}; valid choices: {', '.join(COMMANDS)}", file=sys.stderr)
+        sys.exit(2)
+    sys.argv = [f"bepal_zoo {command}", *argv[1:]]  # argparse names the command "bepal_zoo <command>"
+    runpy.run_module(COMMANDS[command][0], run_name="__main__")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,104 @@
+"""rl-baselines3-zoo habits: its flags, a console command, extra env packages, a wheel that trains outside a checkout."""
+
+import csv
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import pytest
+import yaml
+
+from bepal_envs import ENV_SPECS, make_game, register_env
+from bepal_envs.predator_prey import PredatorPrey, PredatorPreyConfig
+from bepal_zoo import BEPAL, cli
+from bepal_zoo.train import train
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TINY = ["--seed", "1", "--verbose", "1", "--num-threads", "1", "--eval-freq", "-1"]
+
+
+def logged_steps(run):
+    with open(os.path.join(run, "progress.csv")) as file:
+        return [int(float(row["time/total_timesteps"])) for row in csv.DictReader(file) if row["time/total_timesteps"]]
+
+
+def test_rl_zoo_flags_params_progress_device_and_log_interval(tmp_path, capsys):
+    argv = ["--algo", "tarmac", "--env", "pp", "-n", "1280", "-f", str(tmp_path), *TINY]
+    run = train([*argv, "-params", "n_envs:8", "batch_size:4", "-P", "--device", "cpu", "--log-interval", "2"])
+    out = capsys.readouterr().out
+    assert "Hyperparameters of tarmac on pp:" in out and "batch_size: 4" in out and "n_timesteps: 1280" in out
+    assert f"Seed: 1; run folder: {run}" in out
+    assert logged_steps(run) == [640, 1280]  # 4 rollouts of 8 games x 40 steps, logged every 2nd
+    assert str(BEPAL.load(os.path.join(run, "pp.zip")).device) == "cpu"
+    with pytest.raises(SystemExit):  # an argparse error naming torch's device types
+        train([*argv, "--device", "tpu"])
+
+
+def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch):
+    package = tmp_path / "my_envs.py"
+    package.write_text(
+        textwrap.dedent(
+            """
+            from bepal_envs import register_env
+            from bepal_envs.predator_prey import PredatorPrey, PredatorPreyConfig
+
+            register_env("pp-5x5", PredatorPrey, PredatorPreyConfig, {"grid_size": 5, "n_predators": 2, "max_steps": 10})
+            """
+        )
+    )
+    conf = tmp_path / "tarmac.yml"
+    conf.write_text(yaml.safe_dump({"pp-5x5": {"n_envs": 4, "n_steps": 10, "n_timesteps": 80, "policy_kwargs": {"hidden_size": 8}}}))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(ENV_SPECS, "pp-5x5", raising=False)
+    argv = ["--algo", "tarmac", "--env", "pp-5x5", "-conf", str(conf), "-f", str(tmp_path / "logs"), *TINY]
+    with pytest.raises(SystemExit):  # unknown without the package
+        train(argv)
+    run = train([*argv, "--env-packages", "my_envs"])
+    assert BEPAL.load(os.path.join(run, "pp-5x5.zip")).observation_space.shape[0] == 2
+    assert make_game("pp-5x5", 1).config.grid_size == 5
+    register_env("pp-5x5", PredatorPrey, PredatorPreyConfig, {"grid_size": 5, "n_predators": 2, "max_steps": 10})  # same
+    with pytest.raises(ValueError, match="env id 'pp' is taken by PredatorPrey; choose another id"):
+        register_env("pp", PredatorPrey, PredatorPreyConfig, {"grid_size": 7})
+    monkeypatch.delitem(ENV_SPECS, "pp-5x5")
+    with pytest.raises(SystemExit, match="error: --env-packages no_such_module: No module named 'no_such_module'"):
+        train([*argv, "--env-packages", "no_such_module"])
+
+
+@pytest.mark.filterwarnings("ignore:'bepal_zoo:RuntimeWarning")  # runpy, on modules this test process imported
+def test_the_console_command_runs_each_module_as_python_dash_m(capsys, monkeypatch):
+    monkeypatch.setattr(sys, "argv", list(sys.argv))
+    cli.main(["--help"])
+    assert "train" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["trian"])
+    assert exit_.value.code == 2 and "unknown command 'trian'; valid choices: train, enjoy" in capsys.readouterr().err
+    for command, (module, _) in cli.COMMANDS.items():
+        with pytest.raises(SystemExit) as exit_:
+            cli.main([command, "--help"])
+        assert exit_.value.code == 0, command
+        assert f"usage: bepal_zoo {command}" in capsys.readouterr().out, module
+    assert shutil.which("bepal_zoo"), "the bepal_zoo console script is installed by pip install -e ."
+
+
+def test_enjoy_finds_the_zoo_of_the_checkout_from_another_directory(tmp_path):
+    command = ["bepal_zoo", "enjoy", "--algo", "bepal", "--env", "pp", "--no-render", "--n-episodes", "2", "--n-envs", "2"]
+    result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "steps_to_capture" in result.stdout
+
+
+def test_a_wheel_installed_outside_the_checkout_trains_with_its_hyperparams(tmp_path):
+    wheels, target = tmp_path / "wheels", tmp_path / "site"
+    build = [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(wheels), ROOT]
+    subprocess.run(build, check=True, capture_output=True, timeout=300)
+    wheel = next(wheels.glob("bepal_zoo-*.whl"))
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(target), str(wheel)], check=True)
+    env = {**os.environ, "PYTHONPATH": str(target)}
+    code = "import bepal_zoo, sys; from bepal_zoo.train import train; print(bepal_zoo.__file__); train(sys.argv[1:])"
+    argv = ["--algo", "tarmac", "--env", "pp", "-n", "320", "-f", str(tmp_path / "logs"), *TINY, "-params", "n_envs:8"]
+    result = subprocess.run([sys.executable, "-c", code, *argv], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.splitlines()[0].startswith(str(target))  # the wheel's package, not the checkout's
+    assert os.path.isfile(tmp_path / "logs" / "tarmac" / "pp_1" / "pp.zip")
