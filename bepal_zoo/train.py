@@ -78,9 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="write the run into this folder; called again, continue it from its latest checkpoint (one curve)",
     )
-    parser.add_argument(
-        "--hyperparams", "-params", nargs="+", default=[], metavar="KEY:VALUE", help="override YAML values"
-    )
+    parser.add_argument("--hyperparams", "-params", nargs="+", default=[], metavar="KEY:VALUE", help="override YAML values")
     parser.add_argument(
         "--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="env settings, merged over the YAML's env_kwargs"
     )
@@ -97,10 +95,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--n-envs", type=int, default=0, help="games per batch (override)")
     parser.add_argument("--num-threads", type=int, default=0, help="torch and BLAS threads (0: YAML value or their defaults)")
     parser.add_argument("-P", "--progress", action="store_true", help="show a progress bar")
-    parser.add_argument("--device", type=torch_device, default=None, help="torch device: cpu, cuda, cuda:1, auto (default: YAML's, else cpu)")
     parser.add_argument(
-        "--log-interval", type=int, default=-1, help="log every n rollouts (<= 0: every rollout, the default)"
+        "--device", type=torch_device, default=None, help="torch device: cpu, cuda, cuda:1, auto (default: YAML's, else cpu)"
     )
+    parser.add_argument("--log-interval", type=int, default=-1, help="log every n rollouts (<= 0: every rollout, the default)")
     add_env_packages_argument(parser)
     parser.add_argument("--verbose", type=int, default=1, choices=[0, 1, 2])
     tuning = parser.add_argument_group("hyperparameter tuning (Optuna)")

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pytest
 import yaml
 
@@ -49,7 +50,9 @@ def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch)
         )
     )
     conf = tmp_path / "tarmac.yml"
-    conf.write_text(yaml.safe_dump({"pp-5x5": {"n_envs": 4, "n_steps": 10, "n_timesteps": 80, "policy_kwargs": {"hidden_size": 8}}}))
+    conf.write_text(
+        yaml.safe_dump({"pp-5x5": {"n_envs": 4, "n_steps": 10, "n_timesteps": 80, "policy_kwargs": {"hidden_size": 8}}})
+    )
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delitem(ENV_SPECS, "pp-5x5", raising=False)
     argv = ["--algo", "tarmac", "--env", "pp-5x5", "-conf", str(conf), "-f", str(tmp_path / "logs"), *TINY]
@@ -94,7 +97,9 @@ def test_a_wheel_installed_outside_the_checkout_trains_with_its_hyperparams(tmp_
     build = [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(wheels), ROOT]
     subprocess.run(build, check=True, capture_output=True, timeout=300)
     wheel = next(wheels.glob("bepal_zoo-*.whl"))
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(target), str(wheel)], check=True)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(target), str(wheel)], check=True
+    )
     env = {**os.environ, "PYTHONPATH": str(target)}
     code = "import bepal_zoo, sys; from bepal_zoo.train import train; print(bepal_zoo.__file__); train(sys.argv[1:])"
     argv = ["--algo", "tarmac", "--env", "pp", "-n", "320", "-f", str(tmp_path / "logs"), *TINY, "-params", "n_envs:8"]
@@ -102,3 +107,48 @@ def test_a_wheel_installed_outside_the_checkout_trains_with_its_hyperparams(tmp_
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.splitlines()[0].startswith(str(target))  # the wheel's package, not the checkout's
     assert os.path.isfile(tmp_path / "logs" / "tarmac" / "pp_1" / "pp.zip")
+
+
+# ------------------------------------------------------------------------------------------ SB3's tools
+def test_sb3_evaluation_tools_work_through_the_team_reward_view():
+    from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewardThreshold
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from bepal_envs import make_vec_env
+    from bepal_zoo.common.callbacks import TeamEvalCallback
+    from bepal_zoo.common.team_view import TeamRewardView
+
+    model = BEPAL("TarMACPolicy", make_vec_env("pp", 4, seed=0), n_steps=10, seed=0)
+    view = TeamRewardView(make_vec_env("pp", 4, seed=1))
+    returns, lengths = evaluate_policy(model, view, n_eval_episodes=8, return_episode_rewards=True, warn=False)
+    assert len(returns) == 8 and lengths == [40] * 8 and all(-10.1 < r < 0.6 for r in returns)  # 5 x 40 x -0.05 ..
+    monitored = VecMonitor(TeamRewardView(make_vec_env("pp", 4, seed=1)))
+    monitored_returns = evaluate_policy(model, monitored, n_eval_episodes=8, return_episode_rewards=True)[0]
+    np.testing.assert_allclose(sorted(monitored_returns), sorted(returns), rtol=1e-5)  # VecMonitor's own sums
+    normalized = VecNormalize(TeamRewardView(make_vec_env("pp", 4, seed=1)), norm_obs=False)
+    assert normalized.step(np.zeros((4, 5), dtype=np.int64))[1].shape == (4,)
+
+    for callback in (
+        # SB3 counts eval_freq in steps of the vector env (4 games each), ours in env-steps
+        EvalCallback(view, eval_freq=10, n_eval_episodes=4, callback_on_new_best=StopTrainingOnRewardThreshold(-1e9)),
+        TeamEvalCallback(make_vec_env("pp", 4, seed=1), eval_freq=40, n_eval_episodes=4, verbose=0,
+                         callback_on_new_best=StopTrainingOnRewardThreshold(-1e9)),
+    ):  # fmt: skip
+        model.learn(4000, callback=callback)
+        assert model.num_timesteps == 40, type(callback).__name__  # stopped at the first evaluation: a new best
+
+
+def test_supersuit_path_to_sb3_trains_ppo_on_the_parallel_env():
+    import supersuit as ss
+    from stable_baselines3 import PPO
+
+    from bepal_envs import make_env
+
+    env = make_env("pp")
+    assert env.state_space.shape == env.state().shape == (12,)  # 5 predators and the prey, (row, col)
+    venv = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(env), 1, num_cpus=0, base_class="stable_baselines3")
+    model = PPO("MlpPolicy", venv, n_steps=80, batch_size=80, n_epochs=1)  # seed=: SuperSuit's wrapper has no seed()
+    model.learn(400)
+    assert model.ep_info_buffer and {"r", "l"} <= set(model.ep_info_buffer[0])
+    assert model.ep_info_buffer[0]["l"] == 40

@@ -31,6 +31,9 @@ class TeamEvalCallback(BaseCallback):
     :param deterministic: greedy actions (the paper reports stochastic play)
     :param history: earlier evaluations of this run (a resumed run: ``run_folder.load_evaluations``), which
         ``evaluations.npz`` continues
+    :param callback_on_new_best: run when the mean team return beats the best so far, as in SB3's
+        ``EvalCallback`` (e.g. ``StopTrainingOnRewardThreshold``, which reads this callback's ``best_mean_reward``)
+    :param callback_after_eval: run after every evaluation (e.g. ``StopTrainingOnNoModelImprovement``)
     """
 
     def __init__(
@@ -43,8 +46,12 @@ class TeamEvalCallback(BaseCallback):
         deterministic: bool = False,
         verbose: int = 1,
         history: dict[str, list] | None = None,
+        callback_on_new_best: BaseCallback | None = None,
+        callback_after_eval: BaseCallback | None = None,
     ) -> None:
         super().__init__(verbose)
+        self.callback_on_new_best, self.callback_after_eval = callback_on_new_best, callback_after_eval
+        self.continue_training = True
         self.eval_env, self.eval_freq, self.n_eval_episodes = eval_env, eval_freq, n_eval_episodes
         self.log_path, self.best_model_save_path, self.deterministic = log_path, best_model_save_path, deterministic
         self.history: dict[str, list] = history if history and history["timesteps"] else {"timesteps": []}
@@ -52,6 +59,12 @@ class TeamEvalCallback(BaseCallback):
         self.best_mean_reward = max(returns, default=-np.inf)
         self.last_mean_reward = returns[-1] if returns else -np.inf
         self._next_eval = eval_freq
+
+    def _init_callback(self) -> None:
+        for callback in (self.callback_on_new_best, self.callback_after_eval):
+            if callback is not None:
+                callback.init_callback(self.model)
+                callback.parent = self  # type: ignore[assignment]
 
     def _on_training_start(self) -> None:
         if self.eval_freq > 0:
@@ -61,7 +74,7 @@ class TeamEvalCallback(BaseCallback):
         if self.eval_freq > 0 and self.num_timesteps >= self._next_eval:
             self._next_eval = next_multiple(self.num_timesteps, self.eval_freq)
             self.evaluate()
-        return True
+        return self.continue_training
 
     def evaluate(self) -> dict[str, np.ndarray]:
         policy = cast(CommActorCriticPolicy, self.model.policy)
@@ -92,6 +105,10 @@ class TeamEvalCallback(BaseCallback):
             self.best_mean_reward = mean_reward
             if self.best_model_save_path is not None:
                 atomic_save_model(self.model, os.path.join(self.best_model_save_path, "best_model"))
+            if self.callback_on_new_best is not None:
+                self.continue_training = self.callback_on_new_best.on_step() and self.continue_training
+        if self.callback_after_eval is not None:
+            self.continue_training = self.callback_after_eval.on_step() and self.continue_training
         self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
         self.logger.dump(self.num_timesteps)
         return results

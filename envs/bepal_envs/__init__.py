@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from bepal_envs.core import BatchedGame
+from bepal_envs.from_parallel import from_parallel_env, register_parallel_env
 from bepal_envs.parallel_env import TeamParallelEnv
 from bepal_envs.registry import ENV_SPECS, get_spec, list_envs, make_game, register_env
 from bepal_envs.vec_env import TeamVecEnv, register_with_sb3
@@ -23,12 +24,14 @@ __all__ = [
     "BatchedGame",
     "TeamParallelEnv",
     "TeamVecEnv",
+    "from_parallel_env",
     "get_spec",
     "list_envs",
     "make_env",
     "make_game",
     "make_vec_env",
     "register_env",
+    "register_parallel_env",
 ]
 
 

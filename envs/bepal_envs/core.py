@@ -229,9 +229,8 @@ class BatchedGame(ABC):
             if actions.dtype.kind == "f":
                 wrong |= np.isfinite(actions) & (actions != np.round(actions))  # 2.5 is no action; 2.0 is 2
             if wrong.any():
-                raise ValueError(
-                    f"actions must be integers in [0, {self.n_actions}), got {actions[wrong][0].item()!r} (dtype {actions.dtype})"
-                )
+                bad = actions[wrong][0].item()
+                raise ValueError(f"actions must be integers in [0, {self.n_actions}), got {bad!r} (dtype {actions.dtype})")
         if actions.size and (actions.min() < 0 or actions.max() >= self.n_actions):
             raise ValueError(f"actions must lie in [0, {self.n_actions}), got values in [{actions.min()}, {actions.max()}]")
         return actions.astype(np.int64, copy=False)

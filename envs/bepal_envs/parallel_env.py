@@ -2,7 +2,9 @@
 
 Every agent stays in ``agents`` until the episode ends, including Traffic Junction cars outside the
 system: they observe zeros, their actions are ignored, and ``infos[agent]["alive"]`` tells whether they
-are in play. At the end of an episode each agent's info carries the episode metrics under ``"episode"``.
+are in play. At the end of an episode each agent's info carries the episode metrics under ``"episode"``,
+with ``r`` (the team return, the sum over agents) and ``l`` (the length) as Stable-Baselines3's Monitor
+writes them, so SuperSuit's path to SB3 (``pettingzoo_env_to_vec_env_v1``) logs episodes.
 """
 
 from __future__ import annotations
@@ -43,6 +45,9 @@ class TeamParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self._observation_spaces = {a: spaces.Box(-np.inf, np.inf, (game.obs_dim,), np.float32) for a in self.possible_agents}
         self._action_spaces = {a: spaces.Discrete(game.n_actions) for a in self.possible_agents}
+        state_size = int(np.prod(game.extras(belief_grid=False)["positions"].shape[1:]))
+        self.state_space = spaces.Box(-np.inf, np.inf, (state_size,), np.float32)
+        self._return, self._length = 0.0, 0
 
     def observation_space(self, agent: str) -> spaces.Space:
         return self._observation_spaces[agent]
@@ -63,6 +68,7 @@ class TeamParallelEnv(ParallelEnv):
             self.game.seed(seed)
         self.game.reset()
         self.agents = self.possible_agents[:]
+        self._return, self._length = 0.0, 0
         return self._observations(), self._infos()
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -73,10 +79,12 @@ class TeamParallelEnv(ParallelEnv):
             raise choice_error("agent", sorted(unknown)[0], self.possible_agents)
         joint = np.array([[self._action(agent, actions.get(agent, self.game.noop_action)) for agent in self.possible_agents]])
         rewards, terminated = self.game.step(joint)
+        self._return, self._length = self._return + float(rewards[0].sum()), self._length + 1
         truncated = bool(self.game.t[0] >= self.game.max_steps) and not bool(terminated[0])
         obs, infos = self._observations(), self._infos()
         if terminated[0] or truncated:
-            episode = {name: float(values[0]) for name, values in self.game.episode_metrics().items()}
+            episode = {"r": self._return, "l": self._length}
+            episode.update({name: float(values[0]) for name, values in self.game.episode_metrics().items()})
             for info in infos.values():
                 info["episode"] = episode
         agents = self.agents
@@ -99,7 +107,7 @@ class TeamParallelEnv(ParallelEnv):
 
     def state(self) -> np.ndarray:
         """Global state: the normalised entity positions (the belief-target positions), flattened."""
-        return self.game.extras()["positions"][0].ravel()
+        return self.game.extras(belief_grid=False)["positions"][0].ravel()
 
     def render(self) -> Any:
         if self.render_mode is None:

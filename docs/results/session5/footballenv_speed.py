@@ -1,6 +1,6 @@
 """gfootball's own FootballEnv (raw representation, 3 controlled players + builtin keeper), one core: steps/s.
 
-    python docs/results/session5/footballenv_speed.py   # 330 on the session-5 machine (GRF runs paused)
+python docs/results/session5/footballenv_speed.py   # 330 on the session-5 machine (GRF runs paused)
 """
 
 import time

@@ -1,0 +1,91 @@
+"""Bring your own env: a PettingZoo ParallelEnv written elsewhere (mpe2's simple_spread) trains as a batched game."""
+
+import numpy as np
+import pytest
+
+from bepal_envs import ENV_SPECS, TeamVecEnv, from_parallel_env, make_vec_env, register_parallel_env
+from bepal_zoo import BEPAL
+from bepal_zoo.common.evaluation import evaluate_team_policy
+
+simple_spread = pytest.importorskip("mpe2.simple_spread_v4", reason="mpe2 is in the dev extra")
+
+
+def spread():
+    return simple_spread.parallel_env(continuous_actions=False)
+
+
+class Stateless:
+    """simple_spread without a global state, as many ParallelEnvs are."""
+
+    def __init__(self):
+        self.env = spread()
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    def state(self):
+        raise NotImplementedError
+
+
+def test_the_env_keeps_its_rules_under_the_batched_contract():
+    game = from_parallel_env(spread, n_envs=3, seed=0)
+    assert (game.n_agents, game.n_actions, game.obs_dim, game.max_steps) == (3, 5, 18, 25)  # max_steps: max_cycles
+    game.seed(5)
+    game.reset()
+    by_hand = spread()
+    by_hand.reset(seed=int(np.random.default_rng(5).integers(2**31)))  # game 0: the shared generator's first draw
+    np.testing.assert_allclose(game.observe()[0], np.stack([by_hand.observe(agent) for agent in by_hand.possible_agents]))
+    venv = TeamVecEnv(game)
+    obs = venv.reset()
+    assert obs.shape == (3, 3, 18) and venv.alive().all()
+    assert venv.get_extras()["positions"].shape == (3, 27, 2)  # the 54-value state() in rows of two
+    returns = np.zeros(3)
+    for step in range(25):
+        obs, rewards, dones, infos = venv.step(np.full((3, 3), step % 5))
+        returns += rewards.sum(1)
+        assert dones.all() == (step == 24)
+    assert all(info["TimeLimit.truncated"] for info in infos)  # max_cycles is a time limit: values bootstrap
+    np.testing.assert_allclose([info["episode"]["r"] for info in infos], returns, rtol=1e-5)
+    assert [info["episode"]["l"] for info in infos] == [25, 25, 25]
+
+
+def test_a_registered_parallel_env_is_made_by_id_and_bad_envs_are_named(monkeypatch):
+    monkeypatch.delitem(ENV_SPECS, "spread", raising=False)
+    register_parallel_env("spread", spread, description="mpe2 simple_spread, discrete actions")
+    venv = make_vec_env("spread", n_envs=2, seed=1)
+    assert venv.reset().shape == (2, 3, 18)
+    monkeypatch.delitem(ENV_SPECS, "spread")
+    with pytest.raises(ValueError, match=r"same Discrete\(n\) action space, got Box"):
+        from_parallel_env(lambda: simple_spread.parallel_env(continuous_actions=True), n_envs=1)
+    with pytest.raises(ValueError, match=r"ParallelEnvConfig\.max_steps must be an integer >= 1, got 0"):
+        from_parallel_env(spread, n_envs=1, max_steps=0)
+    stateless = from_parallel_env(Stateless, n_envs=2)
+    assert not stateless.has_state and set(TeamVecEnv(stateless).get_extras()) == {"alive"}
+    with pytest.raises(ValueError, match="the env truncated its episode at step 25, before max_steps=30"):
+        game = from_parallel_env(spread, n_envs=1, max_steps=30)
+        game.reset()
+        for _ in range(25):
+            game.step(np.zeros((1, 3), dtype=np.int64))
+
+
+def test_bepal_learns_the_state_of_an_env_from_elsewhere_and_tarmac_trains_without_it():
+    bepal = BEPAL("TarMACPolicy", TeamVecEnv(from_parallel_env(spread, n_envs=4, seed=0)), n_steps=25, aux_coef=1.0, seed=0)
+    assert bepal.policy.vector_shape == (27, 2)
+    bepal.learn(200)
+    tarmac = BEPAL("TarMACPolicy", TeamVecEnv(from_parallel_env(Stateless, n_envs=4, seed=0)), n_steps=25)
+    tarmac.learn(200)
+    assert tarmac.num_timesteps >= 200
+
+
+@pytest.mark.slow
+def test_tarmac_learns_simple_spread_far_beyond_random_play():
+    env = TeamVecEnv(from_parallel_env(spread, n_envs=16, seed=0))
+    model = BEPAL("TarMACPolicy", env, n_steps=25, batch_size=8, learning_rate=1e-3, seed=0, policy_kwargs={"hidden_size": 64})
+    evaluation = TeamVecEnv(from_parallel_env(spread, n_envs=16, seed=123))
+    before = evaluate_team_policy(model.policy, evaluation, n_eval_episodes=64)["r"].mean()
+    model.learn(SPREAD_STEPS)
+    after = evaluate_team_policy(model.policy, evaluation, n_eval_episodes=64)["r"].mean()
+    assert after > before + SPREAD_GAIN, (before, after)
+
+
+SPREAD_STEPS, SPREAD_GAIN = 48_000, 15.0  # measured: see the README's "Bring your own env"
