@@ -1,4 +1,4 @@
-import importlib.util
+import importlib
 
 import numpy as np
 import pytest
@@ -6,8 +6,17 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from bepal_envs import ENV_SPECS, make_env
 
+def football_importable() -> bool:
+    """Whether gfootball imports (a broken build is found by importing, not by finding the package)."""
+    try:
+        importlib.import_module("gfootball.env")
+    except ImportError:
+        return False
+    return True
+
+
 NO_FOOTBALL = pytest.mark.skipif(
-    importlib.util.find_spec("gfootball") is None, reason="gfootball is not installed (scripts/install_football.sh builds it)"
+    not football_importable(), reason="gfootball is not installed (scripts/install_football.sh builds it)"
 )
 
 
