@@ -6,6 +6,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from bepal_envs import ENV_SPECS, make_env
 
+
 def football_importable() -> bool:
     """Whether gfootball imports (a broken build is found by importing, not by finding the package)."""
     try:
@@ -89,3 +90,29 @@ def test_supersuit_turns_the_parallel_env_into_an_sb3_vec_env():
     assert obs.shape == (10, 38)  # one slot per agent: 2 games x 5 predators
     _, rewards, dones, _ = venv.step(np.full(10, 4))
     assert rewards.shape == (10,) and dones.shape == (10,)
+
+
+@pytest.mark.parametrize(
+    "env_id, overrides",
+    [("pp", {}), ("pp-moving", {"obs_encoding": "ic3net"}), ("tj-hard-add0.1", {}), ("tj-easy", {"obs_encoding": "ic3net"})],
+)
+def test_declared_observation_bounds_hold_in_play_and_supersuit_can_normalise(env_id, overrides):
+    import supersuit as ss
+
+    from bepal_envs import make_vec_env
+
+    env = make_env(env_id, **overrides)
+    space = env.observation_space(env.possible_agents[0])
+    assert np.isfinite(space.low).all() and np.isfinite(space.high).all()
+    venv = make_vec_env(env_id, n_envs=32, seed=0, **overrides)
+    rng = np.random.default_rng(0)
+    highest = -np.inf
+    for obs in [venv.reset()] + [
+        venv.step(rng.integers(0, 5 if env_id.startswith("pp") else 2, (32, venv.n_agents)))[0] for _ in range(200)
+    ]:
+        assert (obs >= space.low).all() and (obs <= space.high).all()
+        highest = max(highest, obs.max())
+    assert highest >= 1.0  # the bound is not vacuous: values reach 1
+    normalised = ss.normalize_obs_v0(env)  # refuses infinite bounds
+    observations, _ = normalised.reset(seed=0)
+    assert all((0.0 <= o).all() and (o <= 1.0).all() for o in observations.values())

@@ -192,6 +192,11 @@ class BatchedGame(ABC):
     def observe(self) -> np.ndarray:
         """``(B, N, obs_dim)`` float32 local observations of the current state."""
 
+    @property
+    def obs_bounds(self) -> tuple[float, float]:
+        """The range every observation value lies in, where the game knows one (the ParallelEnv's Box)."""
+        return -np.inf, np.inf
+
     @abstractmethod
     def alive(self) -> np.ndarray:
         """``(B, N)`` bool: agents in play."""

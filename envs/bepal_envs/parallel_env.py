@@ -43,7 +43,8 @@ class TeamParallelEnv(ParallelEnv):
         self.metadata = {**TeamParallelEnv.metadata, "name": env_id or type(game).__name__}  # type: ignore[misc]
         self.possible_agents = [f"{game.agent_name}_{i}" for i in range(game.n_agents)]
         self.agents: list[str] = []
-        self._observation_spaces = {a: spaces.Box(-np.inf, np.inf, (game.obs_dim,), np.float32) for a in self.possible_agents}
+        low, high = game.obs_bounds
+        self._observation_spaces = {a: spaces.Box(low, high, (game.obs_dim,), np.float32) for a in self.possible_agents}
         self._action_spaces = {a: spaces.Discrete(game.n_actions) for a in self.possible_agents}
         state_size = int(np.prod(game.extras(belief_grid=False)["positions"].shape[1:]))
         self.state_space = spaces.Box(-np.inf, np.inf, (state_size,), np.float32)

@@ -352,6 +352,11 @@ class PredatorPrey(BatchedGame):
         obs[bi, vi, rel[bi, vi, ti, 0], rel[bi, vi, ti, 1], D * D + 4 + ti] += 1.0
         return obs.reshape(B, N, -1)
 
+    @property
+    def obs_bounds(self) -> tuple[float, float]:
+        # one-hot cells and positions in [0, 1]; the compact teammate channel counts the others on a cell
+        return 0.0, 1.0 if self.config.obs_encoding == "ic3net" else float(max(1, self.n_agents - 1))
+
     def alive(self) -> np.ndarray:
         return self._alive
 

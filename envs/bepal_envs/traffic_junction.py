@@ -312,6 +312,11 @@ class TrafficJunction(BatchedGame):
         obs[~alive] = 0.0
         return obs.astype(np.float32, copy=False)
 
+    @property
+    def obs_bounds(self) -> tuple[float, float]:
+        # flags, one-hots and normalised positions in [0, 1]; car channels count the cars on a cell
+        return 0.0, float(max(1, self.n_agents))
+
     def alive(self) -> np.ndarray:
         return self._alive
 
