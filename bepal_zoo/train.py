@@ -67,7 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--eval-freq", type=int, default=25_000, help="evaluate every n env-steps (<= 0: never)")
     parser.add_argument("--eval-episodes", type=positive_int, default=64, help="episodes per evaluation")
     parser.add_argument(
-        "--n-eval-envs", type=int, default=None, help="games of the evaluation env (default: YAML n_eval_envs, else <= 64)"
+        "--n-eval-envs",
+        type=positive_int,
+        default=None,
+        help="games of the evaluation env (default: YAML n_eval_envs, else <= 64)",
     )
     parser.add_argument("--deterministic-eval", action="store_true", help="greedy actions at evaluation")
     parser.add_argument("--save-freq", type=int, default=-1, help="checkpoint every n env-steps (<= 0: never)")

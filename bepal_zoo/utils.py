@@ -18,6 +18,7 @@ import yaml
 from bepal_envs.core import choice_error
 from bepal_envs.registry import env_family
 from bepal_zoo.bepal.bepal import BEPAL
+from bepal_zoo.bepal.policies import CommActorCriticPolicy
 from bepal_zoo.common import safe_load
 
 # CLI algorithms are presets of one class: a baseline and its BEPAL twin differ only in the belief loss.
@@ -95,10 +96,24 @@ def parse_schedule(key: str, value: Any) -> Any:
     )
 
 
+# what policy_kwargs may hold: the policy's own arguments (spaces and the schedule come from the algorithm)
+POLICY_KWARGS = tuple(
+    name
+    for name in inspect.signature(CommActorCriticPolicy.__init__).parameters
+    if name not in ("self", "observation_space", "action_space", "lr_schedule", "use_sde", "comm")  # comm: the --algo
+)
+
+
 def parse_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(policy_kwargs, dict):
         raise ValueError(f"policy_kwargs must be a mapping such as {{hidden_size: 128, gate: false}}, got {policy_kwargs!r}")
     kwargs = dict(policy_kwargs)
+    for key in kwargs:
+        if key not in POLICY_KWARGS:  # "{hidden_size:0}" (no space) is YAML for the key "hidden_size:0"
+            raise choice_error("policy_kwargs key", key, POLICY_KWARGS)
+    hidden = kwargs.get("hidden_size", 1)
+    if not _is_int(hidden) or hidden < 1:
+        raise ValueError(f"Bad policy_kwargs hidden_size: {hidden!r}; it must be an integer >= 1")
     if "optimizer_class" in kwargs:
         name = kwargs["optimizer_class"]
         if name not in OPTIMIZERS:

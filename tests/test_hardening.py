@@ -109,6 +109,14 @@ def test_a_batch_larger_than_the_rollout_or_an_uneven_one_is_warned():
         (["-i", "missing.zip"], "--trained-agent 'missing.zip' is not a file"),
         (["--hyperparams", "curriculum:{vision: [1]}"], "curriculum vision: expected [start, end, fraction], got [1.0]"),
         (["--hyperparams", "oops"], "--hyperparams"),
+        (
+            ["--hyperparams", "policy_kwargs:{hidden_size:0}"],
+            "Unknown policy_kwargs key 'hidden_size:0'; valid choices: comm_kwargs",
+        ),
+        (["--hyperparams", "policy_kwargs:{comm: magic}"], "Unknown policy_kwargs key 'comm'"),  # the algo's to choose
+        (["--hyperparams", "policy_kwargs:{hidden_size: 0}"], "Bad policy_kwargs hidden_size: 0; it must be an integer >= 1"),
+        (["--n-envs", "-3"], "n_envs must be >= 1, got -3"),
+        (["--num-threads", "-1"], "num_threads must be at least 1, got -1"),
     ],
 )
 def test_train_prints_a_bad_setting_as_one_error_line(tmp_path, monkeypatch, capsys, flags, message):
