@@ -32,9 +32,8 @@ def test_the_env_keeps_its_rules_under_the_batched_contract():
     assert (game.n_agents, game.n_actions, game.obs_dim, game.max_steps) == (3, 5, 18, 25)  # max_steps: max_cycles
     game.seed(5)
     game.reset()
-    by_hand = spread()
-    by_hand.reset(seed=int(np.random.default_rng(5).integers(2**31)))  # game 0: the shared generator's first draw
-    np.testing.assert_allclose(game.observe()[0], np.stack([by_hand.observe(agent) for agent in by_hand.possible_agents]))
+    first, _ = spread().reset(seed=int(np.random.default_rng(5).integers(2**31)))  # game 0: the generator's first draw
+    np.testing.assert_allclose(game.observe()[0], np.stack([first[agent] for agent in game.agent_ids]))
     venv = TeamVecEnv(game)
     obs = venv.reset()
     assert obs.shape == (3, 3, 18) and venv.alive().all()
@@ -44,7 +43,7 @@ def test_the_env_keeps_its_rules_under_the_batched_contract():
         obs, rewards, dones, infos = venv.step(np.full((3, 3), step % 5))
         returns += rewards.sum(1)
         assert dones.all() == (step == 24)
-    assert all(info["TimeLimit.truncated"] for info in infos)  # max_cycles is a time limit: values bootstrap
+    assert all(info["TimeLimit.truncated"] and info["terminal_alive"].all() for info in infos)  # values bootstrap
     np.testing.assert_allclose([info["episode"]["r"] for info in infos], returns, rtol=1e-5)
     assert [info["episode"]["l"] for info in infos] == [25, 25, 25]
 
@@ -57,7 +56,7 @@ def test_a_registered_parallel_env_is_made_by_id_and_bad_envs_are_named(monkeypa
     monkeypatch.delitem(ENV_SPECS, "spread")
     with pytest.raises(ValueError, match=r"same Discrete\(n\) action space, got Box"):
         from_parallel_env(lambda: simple_spread.parallel_env(continuous_actions=True), n_envs=1)
-    with pytest.raises(ValueError, match=r"ParallelEnvConfig\.max_steps must be an integer >= 1, got 0"):
+    with pytest.raises(ValueError, match=r"ParallelEnvConfig\.max_steps must be null or an integer >= 1, got 0"):
         from_parallel_env(spread, n_envs=1, max_steps=0)
     stateless = from_parallel_env(Stateless, n_envs=2)
     assert not stateless.has_state and set(TeamVecEnv(stateless).get_extras()) == {"alive"}

@@ -1,6 +1,6 @@
 """Belief decoders (training only) and the targets and losses they learn from.
 
-Vector targets, per viewer, one row per entity (REFERENCE.md 3.1, 3.2):
+Vector targets, per viewer, one row per entity (as the authors build them):
 
 * ``"entities"`` (Predator-Prey): every predator, then the prey: ``[row, col, d_row, d_col]`` with positions
   normalised by ``D - 1`` and ``d = (p(t') - p(t)) / k``, the k-step future displacement (``t' = t + k``,

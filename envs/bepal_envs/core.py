@@ -52,6 +52,7 @@ _FIELD_TYPES: dict[str, tuple[Any, str]] = {
     "float": (_is_real, "a finite number"),
     "bool": (lambda v: isinstance(v, bool | np.bool_), "true or false"),
     "str": (lambda v: isinstance(v, str), "a string"),
+    "int | None": (lambda v: v is None or _is_integer(v), "null or an integer"),
 }
 
 
@@ -71,7 +72,8 @@ def check_fields(config: Any, limits: dict[str, tuple[float | None, float | None
         value = getattr(config, field.name)
         valid, kind = _FIELD_TYPES.get(str(field.type), (lambda v: True, "any value"))
         low, high = limits.get(field.name, (None, None))
-        if not valid(value) or (low is not None and value < low) or (high is not None and value > high):
+        out_of_range = value is not None and ((low is not None and value < low) or (high is not None and value > high))
+        if not valid(value) or out_of_range:
             raise ValueError(f"{type(config).__name__}.{field.name} must be {kind}{_bounds(low, high)}, got {value!r}")
 
 

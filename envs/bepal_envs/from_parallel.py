@@ -49,8 +49,7 @@ class ParallelEnvConfig:
     def __post_init__(self) -> None:
         if not callable(self.factory):
             raise ValueError(f"ParallelEnvConfig.factory must be callable (it makes one env), got {self.factory!r}")
-        if self.max_steps is not None:
-            check_fields(self, {"max_steps": (1, None)})
+        check_fields(self, {"max_steps": (1, None)})
 
 
 class ParallelEnvGame(BatchedGame):
@@ -86,17 +85,17 @@ class ParallelEnvGame(BatchedGame):
         except NotImplementedError:  # PettingZoo's default: the env has no global state
             self.has_state = False
 
-    def _store(self, i: int, observations: dict[str, Any], agents: list[str]) -> None:
+    def _store(self, i: int, observations: dict[str, Any], alive: set[str]) -> None:
         self._obs[i] = 0.0
         for j, agent in enumerate(self.agent_ids):
             if agent in observations:
                 self._obs[i, j] = np.asarray(observations[agent], dtype=np.float32).ravel()
-        self._alive[i] = [agent in agents for agent in self.agent_ids]
+        self._alive[i] = [agent in alive for agent in self.agent_ids]
 
     def _reset_games(self, idx: np.ndarray) -> None:
         for i in idx:
             observations, _ = self.envs[i].reset(seed=int(self.rng.integers(2**31)))
-            self._store(i, observations, list(self.envs[i].agents))
+            self._store(i, observations, set(self.envs[i].agents))
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         actions = self.check_actions(actions)
@@ -106,9 +105,11 @@ class ParallelEnvGame(BatchedGame):
         for i, env in enumerate(self.envs):
             live = set(env.agents)
             joint = {agent: int(actions[i, j]) for j, agent in enumerate(self.agent_ids) if agent in live}
-            observations, reward, terminations, _, _ = env.step(joint)  # a truncation: the env's time limit
+            observations, reward, terminations, truncations, _ = env.step(joint)
             rewards[i] = [reward.get(agent, 0.0) for agent in self.agent_ids]
-            self._store(i, observations, list(env.agents))
+            # an agent cut off by the time limit is still in play in the last state: its value bootstraps there
+            cut = {agent for agent, value in truncations.items() if value and not terminations.get(agent, False)}
+            self._store(i, observations, set(env.agents) | cut)
             if not env.agents:  # the episode is over
                 terminated[i] = any(terminations.values())
                 if not terminated[i] and self.t[i] < self.max_steps:

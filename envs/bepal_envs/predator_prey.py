@@ -1,6 +1,6 @@
 """Predator-Prey, batched: ``n_envs`` games of N predators hunting one prey on a grid with wall segments.
 
-Rules (REFERENCE.md 5.1, cooperative mode): actions UP/RIGHT/DOWN/LEFT/STAY; a move into a wall or off the map
+Rules (the authors' cooperative mode): actions UP/RIGHT/DOWN/LEFT/STAY; a move into a wall or off the map
 does nothing; predators may share cells; a predator that stands on the prey is frozen for the rest of the
 episode. Every predator receives ``step_penalty`` (-0.05) per step, except that each predator on the prey
 receives ``prey_reward * k`` where k predators are on it. Success: all predators on the prey; the metric

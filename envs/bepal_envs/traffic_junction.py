@@ -1,6 +1,6 @@
 """Traffic Junction, batched: cars enter a road network, follow fixed routes, and must not collide.
 
-Rules (REFERENCE.md 5.2, as in IC3Net/MAGIC): at reset every car is outside the system. After the actions of
+Rules (as in IC3Net/MAGIC): at reset every car is outside the system. After the actions of
 a step, each arrival point adds one car with probability ``add_rate`` while fewer than N cars are in the
 system (a random car id outside the system, a uniformly random route of that arrival point, placed on the
 route's first cell). Actions: 0 GAS (advance one cell along the route), 1 BRAKE. GAS on the route's last cell

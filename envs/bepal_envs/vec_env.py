@@ -1,6 +1,6 @@
 """TeamVecEnv: a Stable-Baselines3 ``VecEnv`` in which one slot is one whole team game.
 
-Shapes (DESIGN.md section 3): observations ``(B, N, obs_dim)``, actions ``(B, N)``, rewards ``(B, N)``
+Shapes: observations ``(B, N, obs_dim)``, actions ``(B, N)``, rewards ``(B, N)``
 (per agent; the team reward is the sum), dones ``(B,)``. Finished games are reset automatically; their
 ``info`` holds ``terminal_observation``, ``TimeLimit.truncated`` and ``episode`` (``r`` team return, ``l``
 length, plus the game's metrics). Training-only data (belief targets) travels through :meth:`get_extras`,

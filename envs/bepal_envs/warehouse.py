@@ -454,7 +454,7 @@ def _pair_greedily(robots: np.ndarray, places: np.ndarray, allowed: np.ndarray) 
 
 
 def teacher_actions(game: RoboticWarehouse) -> np.ndarray:
-    """The heuristic teacher's ``(B, N)`` actions, planned from the simulator state (REFERENCE.md 5.4).
+    """The heuristic teacher's ``(B, N)`` actions, planned from the simulator state.
 
     Per robot: an empty robot drives to the closest requested shelf that no other robot carries or heads
     for (the authors' planner let several chase one request), and lifts it; a robot carrying a requested
