@@ -9,7 +9,7 @@ The batch settings keep their meaning: ``n_envs`` and ``batch_size`` count the g
 together and are split evenly, so P workers make the same updates per env step as one process. (IC3Net's
 ``--nprocesses`` instead runs ``batch_size`` steps per process, so its update grows with the processes; on
 ``pp-obstacles`` that kind of scaling, 128 games per worker, learned clearly slower per env step:
-``docs/results/session5``.) Rank 0 alone writes the run folder.
+``docs/results/data-parallel``.) Rank 0 alone writes the run folder.
 
 Outside ``torchrun`` (no ``WORLD_SIZE`` in the environment) every function here is a cheap no-op.
 """

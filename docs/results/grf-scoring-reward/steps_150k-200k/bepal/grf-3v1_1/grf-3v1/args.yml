@@ -1,0 +1,32 @@
+algo: bepal
+conf_file: null
+deterministic_eval: false
+env: grf-3v1
+eval_episodes: 48
+eval_freq: 25000
+hyperparams:
+  batch_size: 8
+  env_kwargs:
+    n_workers: 1
+  n_envs: 16
+log_folder: /work/runs/grf_resume
+n_envs: 0
+n_eval_envs: null
+n_evaluations: 10
+n_jobs: 1
+n_startup_trials: 5
+n_timesteps: 150000
+n_trials: 50
+num_threads: 1
+optimize_hyperparameters: false
+progress: false
+pruner: median
+sampler: tpe
+save_freq: 25000
+seed: 2
+storage: null
+study_name: null
+tensorboard_log: ''
+trained_agent: docs/results/grf-scoring-reward/steps_0-165k/bepal/grf-3v1_1/rl_model_150000_steps.zip
+trial_id: null
+verbose: 1
