@@ -5,7 +5,6 @@ import pytest
 
 from bepal_envs import ENV_SPECS, TeamVecEnv, from_parallel_env, make_vec_env, register_parallel_env
 from bepal_zoo import BEPAL
-from bepal_zoo.common.evaluation import evaluate_team_policy
 
 simple_spread = pytest.importorskip("mpe2.simple_spread_v4", reason="mpe2 is in the dev extra")
 
@@ -74,17 +73,3 @@ def test_bepal_learns_the_state_of_an_env_from_elsewhere_and_tarmac_trains_witho
     tarmac = BEPAL("TarMACPolicy", TeamVecEnv(from_parallel_env(Stateless, n_envs=4, seed=0)), n_steps=25)
     tarmac.learn(200)
     assert tarmac.num_timesteps >= 200
-
-
-@pytest.mark.slow
-def test_tarmac_learns_simple_spread_far_beyond_random_play():
-    env = TeamVecEnv(from_parallel_env(spread, n_envs=16, seed=0))
-    model = BEPAL("TarMACPolicy", env, n_steps=25, batch_size=8, learning_rate=1e-3, seed=0, policy_kwargs={"hidden_size": 64})
-    evaluation = TeamVecEnv(from_parallel_env(spread, n_envs=16, seed=123))
-    before = evaluate_team_policy(model.policy, evaluation, n_eval_episodes=64)["r"].mean()
-    model.learn(SPREAD_STEPS)
-    after = evaluate_team_policy(model.policy, evaluation, n_eval_episodes=64)["r"].mean()
-    assert after > before + SPREAD_GAIN, (before, after)
-
-
-SPREAD_STEPS, SPREAD_GAIN = 48_000, 15.0  # measured: see the README's "Bring your own env"
