@@ -1,0 +1,26 @@
+"""The zoo's YAML files cannot drift apart: a BEPAL preset and its baseline differ only in the belief loss."""
+
+import pytest
+
+from bepal_envs import ENV_SPECS
+from bepal_zoo.utils import read_hyperparams
+
+BASELINES = ("tarmac", "magic", "ic3net", "commnet")
+# what only a belief-auxiliary preset sets: the loss weights and the targets the env must provide
+BELIEF_KEYS = {"aux_coef", "vector_coef", "grid_coef", "grid_every", "motion_horizon"}
+BELIEF_ENV_KWARGS = {"belief_grid", "belief_grid_size"}
+
+
+def without_belief(settings):
+    out = {k: v for k, v in settings.items() if k not in BELIEF_KEYS}
+    env_kwargs = {k: v for k, v in (out.pop("env_kwargs", None) or {}).items() if k not in BELIEF_ENV_KWARGS}
+    return {**out, **({"env_kwargs": env_kwargs} if env_kwargs else {})}
+
+
+@pytest.mark.parametrize("env_id", list(ENV_SPECS))
+def test_every_algorithm_shares_the_settings_of_an_env_but_the_belief_loss(env_id):
+    baseline = read_hyperparams("tarmac", env_id)
+    for algo in BASELINES:
+        assert read_hyperparams(algo, env_id) == baseline, algo
+    for algo in ("bepal", "bepal_graph"):
+        assert without_belief(read_hyperparams(algo, env_id)) == without_belief(baseline), algo
