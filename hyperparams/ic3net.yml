@@ -98,7 +98,7 @@ rware:
 # scoring-reward PPO did not find in 725k env-steps (docs/results/grf-scoring-reward/); the heuristic teacher
 # acts (and is imitated) for the first teacher_steps, then RL goes on alone (docs/results/grf-teacher-warmup/).
 # 16 games in minibatches of 8, as the learning runs; for speed, 2 torchrun workers with
-# env_kwargs {n_workers: 1} (README "Speed").
+# env_kwargs {n_workers: 1} (docs/speed.md).
 grf-3v1:
   n_timesteps: 2000000
   n_steps: 80

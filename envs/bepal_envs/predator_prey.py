@@ -7,7 +7,7 @@ receives ``prey_reward * k`` where k predators are on it. Success: all predators
 ``steps_to_capture`` is the first step at which that happens (``max_steps`` if never).
 Order within a step: prey, then predators, then capture.
 
-Deliberate differences from the authors' generator, all documented in the README:
+Deliberate differences from the authors' generator, all documented in docs/envs.md:
 walls are contiguous segments and the wall count is exactly ``n_obstacles``; walls keep one free cell
 between them in all 8 directions so the free cells stay connected; predators never spawn on the prey.
 
