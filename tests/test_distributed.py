@@ -26,10 +26,10 @@ WORKER = textwrap.dedent(
     out = sys.argv.pop(1)
     learn = exp_manager.ExperimentManager.learn
 
-    def recording_learn(self, model):
+    def recording_learn(self, model, callbacks=None):
         rank = distributed.rank()
         th.save({k: v.clone() for k, v in model.policy.state_dict().items()}, f"{out}/start_{rank}.pt")
-        learn(self, model)
+        learn(self, model, callbacks)
         th.save(model.policy.state_dict(), f"{out}/end_{rank}.pt")
         th.save(th.as_tensor(model.rollout_buffer.observations), f"{out}/obs_{rank}.pt")
         th.save(model.num_timesteps, f"{out}/steps_{rank}.pt")
