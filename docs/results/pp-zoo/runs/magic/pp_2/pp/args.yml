@@ -2,6 +2,8 @@ algo: magic
 conf_file: null
 deterministic_eval: false
 env: pp
+env_kwargs: {}
+eval_env_kwargs: {}
 eval_episodes: 128
 eval_freq: 50000
 hyperparams: {}
