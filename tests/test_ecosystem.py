@@ -37,7 +37,7 @@ def test_rl_zoo_flags_params_progress_device_and_log_interval(tmp_path, capsys):
         train([*argv, "--device", "tpu"])
 
 
-def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch):
+def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch, request):
     package = tmp_path / "my_envs.py"
     package.write_text(
         textwrap.dedent(
@@ -54,7 +54,7 @@ def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch)
         yaml.safe_dump({"pp-5x5": {"n_envs": 4, "n_steps": 10, "n_timesteps": 80, "policy_kwargs": {"hidden_size": 8}}})
     )
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.delitem(ENV_SPECS, "pp-5x5", raising=False)
+    request.addfinalizer(lambda: (ENV_SPECS.pop("pp-5x5", None), sys.modules.pop("my_envs", None)))
     argv = ["--algo", "tarmac", "--env", "pp-5x5", "-conf", str(conf), "-f", str(tmp_path / "logs"), *TINY]
     with pytest.raises(SystemExit):  # unknown without the package
         train(argv)
@@ -64,7 +64,7 @@ def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch)
     register_env("pp-5x5", PredatorPrey, PredatorPreyConfig, {"grid_size": 5, "n_predators": 2, "max_steps": 10})  # same
     with pytest.raises(ValueError, match="env id 'pp' is taken by PredatorPrey; choose another id"):
         register_env("pp", PredatorPrey, PredatorPreyConfig, {"grid_size": 7})
-    monkeypatch.delitem(ENV_SPECS, "pp-5x5")
+    ENV_SPECS.pop("pp-5x5")
     with pytest.raises(SystemExit, match="error: --env-packages no_such_module: No module named 'no_such_module'"):
         train([*argv, "--env-packages", "no_such_module"])
 

@@ -101,8 +101,9 @@ def test_enjoy_errors_name_the_valid_choices(root, tmp_path, monkeypatch):
         enjoy([*argv, "--exp-id", "7"])
     with pytest.raises(FileNotFoundError, match="algos with pp runs: bepal, tarmac"):
         enjoy(["--algo", "magic", "--env", "pp", "-f", root])
-    monkeypatch.chdir(tmp_path)  # no bepal-trained-agents folder here
-    with pytest.raises(FileNotFoundError, match="-f logs"):
+    monkeypatch.chdir(tmp_path)  # no bepal-trained-agents folder here, nor in the checkout
+    monkeypatch.setattr("bepal_zoo.enjoy.CHECKOUT_ZOO", str(tmp_path / "absent"))
+    with pytest.raises(FileNotFoundError, match=r"load_from_hub --algo bepal --env pp .* -f logs"):
         enjoy(["--algo", "bepal", "--env", "pp"])
     with pytest.raises(SystemExit):
         enjoy(["--algo", "bepl", "--env", "pp", "-f", root])

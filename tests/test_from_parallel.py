@@ -47,12 +47,12 @@ def test_the_env_keeps_its_rules_under_the_batched_contract():
     assert [info["episode"]["l"] for info in infos] == [25, 25, 25]
 
 
-def test_a_registered_parallel_env_is_made_by_id_and_bad_envs_are_named(monkeypatch):
-    monkeypatch.delitem(ENV_SPECS, "spread", raising=False)
+def test_a_registered_parallel_env_is_made_by_id_and_bad_envs_are_named(request):
+    request.addfinalizer(lambda: ENV_SPECS.pop("spread", None))  # the other tests see the zoo's ids only
     register_parallel_env("spread", spread, description="mpe2 simple_spread, discrete actions")
     venv = make_vec_env("spread", n_envs=2, seed=1)
     assert venv.reset().shape == (2, 3, 18)
-    monkeypatch.delitem(ENV_SPECS, "spread")
+    ENV_SPECS.pop("spread")
     with pytest.raises(ValueError, match=r"same Discrete\(n\) action space, got Box"):
         from_parallel_env(lambda: simple_spread.parallel_env(continuous_actions=True), n_envs=1)
     with pytest.raises(ValueError, match=r"ParallelEnvConfig\.max_steps must be null or an integer >= 1, got 0"):

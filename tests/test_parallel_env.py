@@ -77,7 +77,7 @@ def test_episode_metrics_in_final_infos():
     for _ in range(3):
         _, _, _, truncations, infos = env.step({a: 4 for a in env.agents})
     assert all(truncations.values()) and env.agents == []
-    assert set(infos["predator_0"]["episode"]) == {"success", "steps_to_capture"}
+    assert set(infos["predator_0"]["episode"]) == {"r", "l", "success", "steps_to_capture"}
 
 
 def test_supersuit_turns_the_parallel_env_into_an_sb3_vec_env():

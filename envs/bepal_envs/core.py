@@ -72,8 +72,8 @@ def check_fields(config: Any, limits: dict[str, tuple[float | None, float | None
         value = getattr(config, field.name)
         valid, kind = _FIELD_TYPES.get(str(field.type), (lambda v: True, "any value"))
         low, high = limits.get(field.name, (None, None))
-        out_of_range = value is not None and ((low is not None and value < low) or (high is not None and value > high))
-        if not valid(value) or out_of_range:
+        ok = valid(value) and (value is None or ((low is None or value >= low) and (high is None or value <= high)))
+        if not ok:
             raise ValueError(f"{type(config).__name__}.{field.name} must be {kind}{_bounds(low, high)}, got {value!r}")
 
 
