@@ -303,9 +303,10 @@ def runs_table(cells: list[Cell]) -> list[str]:
     for c in cells:
         d, metric = _digits(c.env), get_spec(c.env).game.score[0]
         paper = PAPER_TABLE1.get(c.algo, {}).get(c.env) if c.label == c.algo else None
-        steps = sorted({r.n_timesteps for r in c.runs})
+        # budgets as printed: a resumed run's last rollout may end a few steps off the others'
+        steps = dict.fromkeys(_steps(s) for s in sorted({r.n_timesteps for r in c.runs}))
         lines.append(
-            f"| {c.label} | {c.runs[0].protocol} | {c.env} | {'/'.join(_steps(s) for s in steps)} | {len(c.runs)} "
+            f"| {c.label} | {c.runs[0].protocol} | {c.env} | {'/'.join(steps)} | {len(c.runs)} "
             f"| {metric} | "
             f"{_ci(c.stats['stochastic']['iqm'], d)} | {_ci(c.stats['stochastic']['mean'], d)} | "
             f"{_ci(c.stats['greedy']['iqm'], d)} | {_fmt(paper, d) if paper is not None else '-'} |"
