@@ -20,10 +20,13 @@ def test_every_predator_prey_id_has_a_shipped_agent():
 
 @pytest.mark.parametrize(("algo", "env_id"), SHIPPED)
 def test_shipped_agent_loads_and_beats_the_time_limit(algo, env_id):
-    """Random predators never catch the prey (steps_to_capture = the time limit); a trained team must."""
+    """Random predators never catch the prey (steps_to_capture = the time limit in every episode, measured on
+    256 episodes of each id); a trained team must, clearly: its mean lies 3 standard errors below the limit."""
     argv = ["--algo", algo, "--env", env_id, "-f", ZOO, "--n-episodes", "64", "--n-envs", "64", "--no-render", "--seed", "3"]
     results = enjoy(argv)
     metric, _ = get_spec(env_id).game.score
     limit = make_game(env_id, 1).max_steps
     assert len(results[metric]) == 64
-    assert results[metric].mean() < 0.9 * limit, f"{algo} on {env_id}: {results[metric].mean():.1f} steps to capture"
+    scores = results[metric]
+    margin = 3 * scores.std(ddof=1) / len(scores) ** 0.5
+    assert scores.mean() < limit - max(margin, 1.0), f"{algo} on {env_id}: {scores.mean():.1f} steps to capture"
