@@ -18,7 +18,6 @@ import torch as th
 from stable_baselines3.common.utils import set_random_seed
 
 from bepal_envs import make_vec_env
-from bepal_envs.predator_prey import PredatorPrey
 from bepal_envs.vec_env import TeamVecEnv
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.bepal.policies import CommActorCriticPolicy, StepOutput
@@ -68,15 +67,6 @@ def belief_features(policy: CommActorCriticPolicy, out: StepOutput, alive: th.Te
         return hidden
     assert policy.comm is not None and out.noise is not None
     return th.cat([hidden, policy.comm(hidden, alive, alive, out.noise)], dim=-1)
-
-
-def vision_flags(game: Any) -> np.ndarray | None:
-    """``(B, N, E)``: entity e (every predator, then the prey) inside predator n's window; None for other games."""
-    if not isinstance(game, PredatorPrey):
-        return None
-    entities = np.concatenate([game.predators, game.prey[:, None, :]], axis=1)
-    distance = np.abs(game.predators[:, :, None, :] - entities[:, None, :, :]).max(-1)
-    return distance <= game.vision
 
 
 def _finish(steps: list[dict[str, Any]], metrics: dict[str, float], kind: str, horizon: int) -> DecodedEpisode:
@@ -139,7 +129,7 @@ def play_and_decode(
             "positions": extras["positions"],
             "entity_features": extras.get("entity_features"),
             "predictions": policy.vector_decoder(belief_features(policy, out, alive)).cpu().numpy(),
-            "sees": vision_flags(env.game),
+            "sees": env.game.entity_visibility(),
         }
         for i in range(B):
             running[i].append({key: value[i] for key, value in record.items() if value is not None})

@@ -23,7 +23,6 @@ from typing import Any
 
 import numpy as np
 
-from bepal_envs.predator_prey import PredatorPrey
 from bepal_zoo.analysis import DecodedEpisode, load_run, play_and_decode
 from bepal_zoo.enjoy import add_run_arguments, write_gif
 
@@ -163,8 +162,8 @@ def beliefs(argv: list[str] | None = None) -> dict[str, Any]:
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     model, env = load_run(args, n_envs=1)
     try:
-        if not isinstance(env.game, PredatorPrey):
-            raise ValueError(f"bepal_zoo.beliefs draws Predator-Prey beliefs; {args.env} is not a Predator-Prey env")
+        if not env.game.has_belief_grid:
+            raise ValueError(f"bepal_zoo.beliefs draws belief grids; {args.env} has none (the Predator-Prey ids do)")
         if not 0 <= args.agent < env.n_agents:
             raise ValueError(f"--agent must be in [0, {env.n_agents}), got {args.agent}")
         episode = play_and_decode(model, env, 1, args.deterministic, frames=True)[0]

@@ -34,7 +34,6 @@ import torch.distributed as dist
 import torch.multiprocessing as mp
 
 from bepal_envs import get_spec, list_envs, make_vec_env
-from bepal_envs.predator_prey import PredatorPrey
 from bepal_envs.traffic_junction import TrafficJunction
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
@@ -56,8 +55,8 @@ def make_model(
     env_kwargs: dict[str, Any] | None = None,
 ) -> BEPAL:
     game = get_spec(env_id).game
-    is_pp = game is PredatorPrey
-    overrides: dict = {"belief_grid": True} if is_pp else {}
+    grid = game.has_belief_grid
+    overrides: dict = {"belief_grid": True} if grid else {}
     env = make_vec_env(env_id, n_envs, seed=seed, **{**overrides, **(env_kwargs or {})})
     hidden = hidden_size or (128 if game is TrafficJunction else 64)
     if teacher and not game.has_teacher:
@@ -70,7 +69,7 @@ def make_model(
         imitation_coef=0.5 if teacher else 0.0,
         aux_coef=1.0,
         vector_coef=1.0,
-        grid_coef=1.0 if is_pp else 0.0,
+        grid_coef=1.0 if grid else 0.0,
         grid_every=grid_every,
         n_epochs=n_epochs,
         batch_size=None if n_epochs == 1 else batch_size or max(n_envs // 4, 1),

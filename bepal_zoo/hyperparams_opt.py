@@ -13,7 +13,6 @@ from typing import Any
 import optuna
 
 from bepal_envs import get_spec
-from bepal_envs.predator_prey import PredatorPrey
 from bepal_zoo.utils import ALGOS
 
 
@@ -43,7 +42,7 @@ def sample_belief_params(trial: optuna.Trial, env_id: str) -> dict[str, Any]:
 
 
 def has_grid_target(env_id: str) -> bool:
-    return get_spec(env_id).game is PredatorPrey
+    return get_spec(env_id).game.has_belief_grid
 
 
 # What a study searches: every setting, or the belief weights alone (the rest as in the YAML, so a tuned

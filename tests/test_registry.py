@@ -56,3 +56,17 @@ def test_team_vec_env_is_an_sb3_vec_env():
 
     assert isinstance(make_vec_env("tj-easy", 2), VecEnv)
     assert issubclass(bepal_envs.TeamVecEnv, VecEnv)
+
+
+def test_capability_flags_say_what_extras_hold():
+    from bepal_envs import ENV_SPECS, make_game
+
+    for env_id, spec in ENV_SPECS.items():
+        if env_id.startswith("grf"):
+            continue  # needs gfootball; its flags are the base class's (no grid)
+        game = make_game(env_id, 2, **({"belief_grid": True} if spec.game.has_belief_grid else {}))
+        assert ("belief_grid" in game.extras()) == spec.game.has_belief_grid, env_id
+        sees = game.entity_visibility()
+        if sees is not None:  # Predator-Prey: a predator always sees itself
+            n = game.n_agents
+            assert sees.shape == (2, n, game.extras()["positions"].shape[1]) and sees[:, range(n), range(n)].all()

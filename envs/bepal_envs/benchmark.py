@@ -20,14 +20,13 @@ import numpy as np
 
 from bepal_envs import ENV_SPECS, get_spec, list_envs, make_env, make_vec_env
 from bepal_envs.football import Football
-from bepal_envs.predator_prey import PredatorPrey
 
 # every id but GRF by default: each GRF game is a full engine (~50 MB, ~250 steps/s), time it with --n-envs 16
 DEFAULT_ENVS = [env_id for env_id, spec in ENV_SPECS.items() if spec.game is not Football]
 
 
 def belief_overrides(env_id: str) -> dict:
-    return {"belief_grid": True} if get_spec(env_id).game is PredatorPrey else {}
+    return {"belief_grid": True} if get_spec(env_id).game.has_belief_grid else {}
 
 
 def batched_speed(env_id: str, n_envs: int, steps: int, seed: int = 0, repeats: int = 3) -> tuple[float, dict[str, float]]:

@@ -146,6 +146,8 @@ class BatchedGame(ABC):
     vector_target: ClassVar[str] = "entities"
     #: whether ``extras(teacher=True)`` returns a heuristic teacher's ``teacher_action``
     has_teacher: ClassVar[bool] = False
+    #: whether a game made with ``belief_grid=True`` returns the pooled ``belief_grid`` target from ``extras()``
+    has_belief_grid: ClassVar[bool] = False
 
     n_agents: int
     n_actions: int
@@ -222,6 +224,11 @@ class BatchedGame(ABC):
     @abstractmethod
     def render_rgb(self, index: int) -> np.ndarray:
         """``(H, W, 3)`` uint8 picture of game ``index``."""
+
+    def entity_visibility(self) -> np.ndarray | None:
+        """``(B, N, E)``: whether entity e of ``extras()["positions"]`` is in agent n's view; None where the game
+        does not say (the belief analyses then score every entity)."""
+        return None
 
     def close(self) -> None:  # noqa: B027 - optional hook, a no-op for in-process games
         """Release what the game holds (worker processes); nothing for in-process games."""

@@ -149,6 +149,7 @@ class PredatorPrey(BatchedGame):
 
     agent_name = "predator"
     noop_action = STAY
+    has_belief_grid = True
     metric_names = ("success", "steps_to_capture")
     score = ("steps_to_capture", False)
     config: PredatorPreyConfig
@@ -356,6 +357,12 @@ class PredatorPrey(BatchedGame):
     def obs_bounds(self) -> tuple[float, float]:
         # one-hot cells and positions in [0, 1]; the compact teammate channel counts the others on a cell
         return 0.0, 1.0 if self.config.obs_encoding == "ic3net" else float(max(1, self.n_agents - 1))
+
+    def entity_visibility(self) -> np.ndarray:
+        """``(B, N, E)``: entity e (every predator, then the prey) inside predator n's window."""
+        entities = np.concatenate([self.predators, self.prey[:, None, :]], axis=1)
+        distance = np.abs(self.predators[:, :, None, :] - entities[:, None, :, :]).max(-1)
+        return distance <= self.vision
 
     def alive(self) -> np.ndarray:
         return self._alive

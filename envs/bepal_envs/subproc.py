@@ -63,7 +63,7 @@ class SubprocGame(BatchedGame):
         n_workers = min(config.n_workers, n_envs)
         self.sizes = [len(chunk) for chunk in np.array_split(np.arange(n_envs), n_workers)]
         self.offsets = np.cumsum([0, *self.sizes])
-        for name in ("agent_name", "noop_action", "metric_names", "score", "vector_target", "has_teacher"):
+        for name in ("agent_name", "noop_action", "metric_names", "score", "vector_target", "has_teacher", "has_belief_grid"):
             setattr(self, name, getattr(game_cls, name))
         worker_config = dataclasses.replace(config, n_workers=1)
         context = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
