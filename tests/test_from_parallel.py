@@ -73,3 +73,28 @@ def test_bepal_learns_the_state_of_an_env_from_elsewhere_and_tarmac_trains_witho
     tarmac = BEPAL("TarMACPolicy", TeamVecEnv(from_parallel_env(Stateless, n_envs=4, seed=0)), n_steps=25)
     tarmac.learn(200)
     assert tarmac.num_timesteps >= 200
+
+
+@pytest.mark.slow
+def test_tarmac_learns_simple_spread_beyond_random_play():
+    """Measured with exactly this loop: random play -83.3, after 16k env-steps -115.4, then -75 .. -69 from
+    128k on (-68.9 at 192k): the team return of 64 sampled-action episodes on held-out games."""
+    from bepal_zoo.common.evaluation import evaluate_team_policy
+    from bepal_zoo.common.threads import set_num_threads
+
+    set_num_threads(1)
+    game = from_parallel_env(spread, n_envs=16, seed=7)
+    venv, rng, random_returns = TeamVecEnv(game), np.random.default_rng(), []
+    venv.reset()
+    while len(random_returns) < 64:
+        infos = venv.step(rng.integers(0, game.n_actions, (16, game.n_agents)))[3]
+        random_returns += [info["episode"]["r"] for info in infos if "episode" in info]
+    model = BEPAL(
+        "TarMACPolicy", TeamVecEnv(from_parallel_env(spread, n_envs=32, seed=0)), n_steps=25, batch_size=8, n_epochs=4,
+        learning_rate=1e-3, ent_coef=0.01, vf_coef=0.01, gamma=0.95, seed=0, policy_kwargs={"hidden_size": 64},
+    )  # fmt: skip
+    evaluation = TeamVecEnv(from_parallel_env(spread, n_envs=16, seed=123))
+    for _ in range(12):
+        model.learn(16_000, reset_num_timesteps=False)
+        trained = evaluate_team_policy(model.policy, evaluation, n_eval_episodes=64)["r"].mean()
+    assert trained > np.mean(random_returns) + 6.0, (np.mean(random_returns), trained)
