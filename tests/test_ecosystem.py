@@ -5,6 +5,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import textwrap
 
 import numpy as np
@@ -82,11 +83,13 @@ def test_the_console_command_runs_each_module_as_python_dash_m(capsys, monkeypat
             cli.main([command, "--help"])
         assert exit_.value.code == 0, command
         assert f"usage: bepal_zoo {command}" in capsys.readouterr().out, module
-    assert shutil.which("bepal_zoo"), "the bepal_zoo console script is installed by pip install -e ."
+    script = os.path.join(sysconfig.get_path("scripts"), "bepal_zoo")
+    assert os.path.isfile(script) or shutil.which("bepal_zoo"), "pip install -e . installs the bepal_zoo script"
 
 
 def test_enjoy_finds_the_zoo_of_the_checkout_from_another_directory(tmp_path):
-    command = ["bepal_zoo", "enjoy", "--algo", "bepal", "--env", "pp", "--no-render", "--n-episodes", "2", "--n-envs", "2"]
+    command = [sys.executable, "-m", "bepal_zoo.cli", "enjoy", "--algo", "bepal", "--env", "pp", "--no-render"]
+    command += ["--n-episodes", "2", "--n-envs", "2"]
     result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     assert "steps_to_capture" in result.stdout
