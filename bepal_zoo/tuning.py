@@ -270,7 +270,7 @@ class Tuner:
                 while (raw := distributed.broadcast_object()) is not None:
                     self.run_trial(raw, trial=None)
                 return None
-        study = study or self.create_study()
+        study = self.create_study() if study is None else study
         n_trials = self.args.n_trials
         if getattr(self.args, "max_total_trials", None) is not None:
             finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)

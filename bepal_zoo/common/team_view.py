@@ -18,15 +18,12 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 
 class TeamRewardView(VecEnvWrapper):
     """The wrapped team env with ``(B,)`` team rewards (the sum over agents); observations, dones and infos as they are."""
-
-    def __init__(self, venv: VecEnv) -> None:
-        super().__init__(venv)
 
     def reset(self) -> Any:
         return self.venv.reset()

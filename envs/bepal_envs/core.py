@@ -65,7 +65,7 @@ def _bounds(low: float | None, high: float | None) -> str:
 def check_fields(config: Any, limits: dict[str, tuple[float | None, float | None]]) -> None:
     """Raise on the first field of ``config`` of the wrong type or outside its ``(low, high)`` limits, naming it.
 
-    Types come from the dataclass annotations (``int``, ``float``, ``bool``, ``str``): a YAML ``'12'`` or
+    Types come from the dataclass annotations (``int``, ``float``, ``bool``, ``str``, ``int | None``): a YAML ``'12'`` or
     ``1.5`` for an integer, or ``'no'`` for a flag, would otherwise be accepted and misread by the rules.
     """
     for field in dataclasses.fields(config):
@@ -238,10 +238,9 @@ class BatchedGame(ABC):
         actions = np.asarray(actions)
         if actions.shape != (self.n_envs, self.n_agents):
             raise ValueError(f"actions must have shape {(self.n_envs, self.n_agents)}, got {actions.shape}")
-        if actions.dtype.kind not in "iu":
-            wrong = np.ones(actions.shape, dtype=bool) if actions.dtype.kind != "f" else ~np.isfinite(actions)
-            if actions.dtype.kind == "f":
-                wrong |= np.isfinite(actions) & (actions != np.round(actions))  # 2.5 is no action; 2.0 is 2
+        if actions.dtype.kind not in "iu":  # floats must be whole (2.0 is 2, 2.5 and NaN are no action); no bools
+            whole = np.isfinite(actions) & (actions == np.round(actions)) if actions.dtype.kind == "f" else False
+            wrong = ~np.broadcast_to(whole, actions.shape)
             if wrong.any():
                 bad = actions[wrong][0].item()
                 raise ValueError(f"actions must be integers in [0, {self.n_actions}), got {bad!r} (dtype {actions.dtype})")

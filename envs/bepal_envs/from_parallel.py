@@ -1,8 +1,8 @@
 """Any PettingZoo ``ParallelEnv`` with discrete actions as a batched game the trainer accepts.
 
->>> from mpe2 import simple_spread_v3
+>>> from mpe2 import simple_spread_v4
 >>> from bepal_envs import from_parallel_env, TeamVecEnv
->>> game = from_parallel_env(lambda: simple_spread_v3.parallel_env(continuous_actions=False), n_envs=16, seed=0)
+>>> game = from_parallel_env(lambda: simple_spread_v4.parallel_env(continuous_actions=False), n_envs=16, seed=0)
 >>> venv = TeamVecEnv(game)  # BEPAL("TarMACPolicy", venv, aux_coef=0.0).learn(...)
 
 ``register_parallel_env("spread", factory)`` names it for the commands (``--env-packages MODULE``).
