@@ -43,13 +43,13 @@ from stable_baselines3.common.utils import set_random_seed
 
 from bepal_envs import get_spec, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
-from bepal_zoo.bepal.policies import CommActorCriticPolicy
+from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import check_obs, evaluate_team_policy
 from bepal_zoo.common.run_folder import atomic_open, compact_model, read_status
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.enjoy import run_env_kwargs
+from bepal_zoo.utils import run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
-from bepal_zoo.transfer import sensor_kwargs
+from bepal_zoo.analysis.transfer import sensor_kwargs
 
 #: the paper's Table 1: {algo: {env id: value}} (steps to capture, success rate, RWARE reward)
 PAPER_TABLE1: dict[str, dict[str, float]] = {

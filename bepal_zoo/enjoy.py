@@ -20,43 +20,20 @@ imageio-ffmpeg, ``--gif`` only Pillow (installed with matplotlib).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from typing import Any, cast
 
 import numpy as np
-import yaml
 from stable_baselines3.common.utils import set_random_seed
 
-from bepal_envs import list_envs, make_vec_env
+from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
-from bepal_zoo.bepal.policies import CommActorCriticPolicy
-from bepal_zoo.common import run_folder
+from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import EpisodeQuota, check_obs, play_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.plots.learning_curves import run_folders
-from bepal_zoo.train import env_id
-from bepal_zoo.utils import ALGOS, get_latest_run_id
+from bepal_zoo.utils import add_run_arguments, check_video, find_run, model_path, run_env_kwargs, write_gif, write_video
 
-DEFAULT_FOLDER = "bepal-trained-agents"
-# the zoo of the checkout this package runs from (an editable install), found from any working directory
-CHECKOUT_ZOO = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), DEFAULT_FOLDER)
 METRIC_NAMES = {"r": "r (team return)", "l": "l (length)"}
-
-
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    """The flags that pick a run's model and play it (shared by enjoy and the belief analyses)."""
-    parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
-    parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
-    parser.add_argument("-f", "--folder", default=DEFAULT_FOLDER, help="root of the run folders (bepal_zoo.train: logs)")
-    parser.add_argument("--exp-id", type=int, default=0, help="N of the run folder <env>_<N> (0: the latest)")
-    which = parser.add_mutually_exclusive_group()
-    which.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
-    which.add_argument("--load-checkpoint", type=int, metavar="STEPS", help="load rl_model_<STEPS>_steps.zip")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions")
-    parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
-    parser.add_argument("--device", default="cpu", help="torch device of the policy")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads (0: their defaults)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -70,100 +47,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--video", default=None, metavar="PATH", help="the same as mp4 (needs imageio and imageio-ffmpeg)")
     parser.add_argument("--fps", type=float, default=5.0, help="frames per second of --gif and --video")
     return parser
-
-
-def find_run(folder: str, algo: str, env_id: str, exp_id: int = 0) -> str:
-    """The run folder ``<folder>/<algo>/<env_id>_<exp_id>`` (``exp_id`` 0: the latest), or an error naming what exists.
-
-    The default folder, ``bepal-trained-agents``, is looked for in the working directory, then in the checkout
-    the package runs from.
-    """
-    if folder == DEFAULT_FOLDER and not os.path.isdir(folder) and os.path.isdir(CHECKOUT_ZOO):
-        folder = CHECKOUT_ZOO
-    if not os.path.isdir(folder):
-        hint = (
-            f"download an agent with python -m bepal_zoo.load_from_hub --algo {algo} --env {env_id} (it writes "
-            f"{DEFAULT_FOLDER}/), or pass your run folders with -f (bepal_zoo.train writes them to logs: -f logs)"
-        )
-        raise FileNotFoundError(f"No folder {folder!r} here or in a checkout: {hint}")
-    runs = {int(suffix): path for path in run_folders(folder, algo, env_id) if (suffix := path.rsplit("_", 1)[1]).isdigit()}
-    if not runs:
-        algos = [name for name in ALGOS if run_folders(folder, name, env_id)]
-        algo_dir = os.path.join(folder, algo)
-        names = os.listdir(algo_dir) if os.path.isdir(algo_dir) else []
-        envs = sorted({name.rsplit("_", 1)[0] for name in names if "_" in name and name.rsplit("_", 1)[1].isdigit()})
-        raise FileNotFoundError(
-            f"No runs of {algo} on {env_id} under {folder}; {algo} has runs on: {', '.join(envs) or 'nothing'}; "
-            f"algos with {env_id} runs: {', '.join(algos) or 'none'}"
-        )
-    if exp_id < 0:
-        raise ValueError(f"--exp-id must be >= 0 (0: the latest run), got {exp_id}")
-    exp_id = exp_id or get_latest_run_id(os.path.join(folder, algo), env_id)
-    if exp_id not in runs:
-        raise FileNotFoundError(
-            f"No run folder {os.path.join(folder, algo, f'{env_id}_{exp_id}')}; "
-            f"valid --exp-id: {', '.join(map(str, sorted(runs)))} (0: the latest)"
-        )
-    return runs[exp_id]
-
-
-def model_path(run: str, env_id: str, load_best: bool = False, load_checkpoint: int | None = None) -> str:
-    """The model file to load from ``run``, or an error naming the models there."""
-    steps = [step for step, _ in run_folder.checkpoints(run)]
-    listed = f"checkpoints (--load-checkpoint): {', '.join(map(str, steps))}" if steps else "no checkpoints (--save-freq)"
-    if load_checkpoint is not None:
-        path = os.path.join(run, f"rl_model_{load_checkpoint}_steps.zip")
-        if not os.path.isfile(path):
-            raise FileNotFoundError(f"No checkpoint of {load_checkpoint} steps in {run}; {listed}")
-        return path
-    name = "best_model.zip" if load_best else f"{env_id}.zip"
-    path = os.path.join(run, name)
-    if not os.path.isfile(path):
-        others = [n for n in ("best_model.zip", f"{env_id}.zip") if n != name and os.path.isfile(os.path.join(run, n))]
-        why = "it is saved at evaluations (--eval-freq)" if load_best else "the run may still be training"
-        raise FileNotFoundError(f"No {name} in {run} ({why}); there: {', '.join(others) or 'no other model'}; {listed}")
-    return path
-
-
-def run_env_kwargs(run: str, env_id: str) -> dict[str, Any]:
-    """The ``env_kwargs`` the run trained with (``<run>/<env_id>/config.yml``), less ``n_workers``."""
-    path = os.path.join(run, env_id, "config.yml")
-    if not os.path.isfile(path):
-        print(f"No {path}: playing {env_id} with its default settings", file=sys.stderr)
-        return {}
-    with open(path) as file:
-        config = yaml.safe_load(file) or {}
-    kwargs = dict(config.get("env_kwargs") or {})
-    kwargs.pop("n_workers", None)
-    return kwargs
-
-
-def check_video() -> None:
-    """Fail before playing when ``--video`` cannot be written."""
-    try:
-        import imageio.v2  # noqa: F401
-        import imageio_ffmpeg  # noqa: F401
-    except ImportError as error:
-        raise RuntimeError(
-            f"--video needs imageio and imageio-ffmpeg ({error}): pip install imageio imageio-ffmpeg; "
-            "--gif PATH records an animated GIF without them"
-        ) from error
-
-
-def write_gif(frames: list[np.ndarray], path: str, fps: float = 5.0) -> None:
-    """Animated GIF of ``(H, W, 3)`` uint8 frames, looping (Pillow merges identical consecutive frames)."""
-    from PIL import Image
-
-    images = [Image.fromarray(frame) for frame in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
-
-
-def write_video(frames: list[np.ndarray], path: str, fps: float = 5.0) -> None:
-    """mp4 of ``(H, W, 3)`` uint8 frames with imageio's ffmpeg writer."""
-    check_video()
-    import imageio.v2 as imageio
-
-    imageio.mimwrite(path, frames, fps=fps)  # type: ignore[arg-type]
 
 
 def format_metrics(results: dict[str, np.ndarray]) -> str:

@@ -64,7 +64,7 @@ class ExperimentManager:
         if env_kwargs:
             hyperparams["env_kwargs"] = env_kwargs
         self.hyperparams = hyperparams
-        self.zoo, self.model_kwargs = split_hyperparams(self.algo, hyperparams)
+        self.zoo, self.model_kwargs = split_hyperparams(self.algo, hyperparams, self.env_id)
         if getattr(args, "device", None):
             self.model_kwargs["device"] = args.device
         self.n_envs = args.n_envs or int(self.zoo.get("n_envs", 64))  # games of all workers together

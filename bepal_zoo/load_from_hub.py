@@ -18,7 +18,7 @@ import shutil
 import sys
 
 from bepal_envs import list_envs
-from bepal_zoo.enjoy import DEFAULT_FOLDER
+from bepal_zoo.utils import DEFAULT_FOLDER, env_id
 from bepal_zoo.hub import (
     LocalEntryNotFoundError,
     RepositoryNotFoundError,
@@ -27,7 +27,6 @@ from bepal_zoo.hub import (
     repo_id,
     snapshot_download,
 )
-from bepal_zoo.train import env_id
 from bepal_zoo.utils import ALGOS, get_latest_run_id, reserve_run_folder
 
 

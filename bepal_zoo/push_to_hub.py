@@ -27,13 +27,12 @@ from stable_baselines3.common.utils import set_random_seed
 
 from bepal_envs import list_envs, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
-from bepal_zoo.bepal.policies import CommActorCriticPolicy
+from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import evaluate_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.enjoy import find_run, model_path, run_env_kwargs
+from bepal_zoo.utils import env_id, find_run, model_path, run_env_kwargs
 from bepal_zoo.hub import NETWORK_ERRORS, HfApi, HfHubHTTPError, repo_id, run_files
 from bepal_zoo.model_card import model_card
-from bepal_zoo.train import env_id
 from bepal_zoo.utils import ALGOS
 
 

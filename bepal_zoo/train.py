@@ -19,21 +19,12 @@ from collections.abc import Iterator
 
 import torch as th
 
-from bepal_envs import get_spec, list_envs
+from bepal_envs import list_envs
 from bepal_zoo.common import distributed, run_folder
 from bepal_zoo.exp_manager import ExperimentManager
 from bepal_zoo.hyperparams_opt import SEARCH_SPACES
 from bepal_zoo.tuning import PRUNERS, SAMPLERS, Tuner
-from bepal_zoo.utils import ALGOS, PROTOCOLS, add_env_packages_argument, import_env_packages, parse_key_values
-
-
-def env_id(value: str) -> str:
-    """An argparse type: a registered id (or a parametric one such as ``rware-small-6ag``)."""
-    try:
-        get_spec(value)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error)) from error
-    return value
+from bepal_zoo.utils import ALGOS, PROTOCOLS, add_env_packages_argument, env_id, import_env_packages, parse_key_values
 
 
 def positive_int(value: str) -> int:

@@ -9,17 +9,20 @@ import inspect
 import math
 import os
 import re
+import sys
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import torch as th
 import yaml
 
+from bepal_envs import ENV_SPECS, get_spec, list_envs
 from bepal_envs.core import choice_error
 from bepal_envs.registry import env_family
 from bepal_zoo.bepal.bepal import BEPAL
-from bepal_zoo.bepal.policies import CommActorCriticPolicy
-from bepal_zoo.common import safe_load
+from bepal_zoo.common.policies import CommActorCriticPolicy
+from bepal_zoo.common import run_folder, safe_load
 
 # CLI algorithms are presets of one class: a baseline and its BEPAL twin differ only in the belief loss.
 ALGOS: dict[str, dict[str, Any]] = {
@@ -195,10 +198,34 @@ def check_values(hyperparams: dict[str, Any]) -> None:
             raise ValueError(f"Bad hyperparameter {key}: {hyperparams[key]!r}; it must be {expected}")
 
 
-def split_hyperparams(algo: str, hyperparams: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Validate and convert YAML hyperparameters into (zoo settings, BEPAL keyword arguments)."""
+def check_belief_targets(env_id: str, hyperparams: dict[str, Any]) -> None:
+    """Raise if a belief loss is asked for that ``env_id`` (with its ``env_kwargs``) gives no target for.
+
+    Caught here, when settings are read, rather than when the model is built after the envs have started.
+    """
+    if hyperparams.get("aux_coef", 1.0) <= 0 or hyperparams.get("grid_coef", 0.0) <= 0:
+        return
+    if not get_spec(env_id).game.has_belief_grid:
+        with_grid = [e for e, spec in ENV_SPECS.items() if spec.game.has_belief_grid]
+        raise ValueError(
+            f"grid_coef {hyperparams['grid_coef']} needs a grid belief target, which {env_id} has not; "
+            f"set grid_coef: 0.0, or use one of {', '.join(with_grid)}"
+        )
+    if not (hyperparams.get("env_kwargs") or {}).get("belief_grid", False):
+        raise ValueError(f"grid_coef {hyperparams['grid_coef']} needs env_kwargs belief_grid: true (the grid target)")
+
+
+def split_hyperparams(
+    algo: str, hyperparams: dict[str, Any], env_id: str | None = None
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Validate and convert YAML hyperparameters into (zoo settings, BEPAL keyword arguments).
+
+    :param env_id: the env they train on, to check that it gives the belief targets they ask for
+    """
     check_hyperparams(hyperparams)
     check_values(hyperparams)
+    if env_id is not None and ALGOS[algo]["aux"]:
+        check_belief_targets(env_id, hyperparams)
     zoo = {k: hyperparams[k] for k in ZOO_KEYS if k in hyperparams}
     kwargs = {k: v for k, v in hyperparams.items() if k not in ZOO_KEYS}
     for key in SCHEDULE_KEYS:
@@ -282,3 +309,135 @@ def parse_key_values(items: list[str], option: str = "--hyperparams") -> dict[st
         key, value = item.split(":", 1)
         out[key.strip()] = yaml.safe_load(value)
     return out
+
+
+# ----------------------------------------------------------------------------------- command-line types
+def env_id(value: str) -> str:
+    """An argparse type: a registered id (or a parametric one such as ``rware-small-6ag``)."""
+    try:
+        get_spec(value)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
+    return value
+
+
+# ------------------------------------------------------------------------ run folders and their models
+DEFAULT_FOLDER = "bepal-trained-agents"
+
+# the zoo of the checkout this package runs from (an editable install), found from any working directory
+CHECKOUT_ZOO = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), DEFAULT_FOLDER)
+
+
+def run_folders(log_folder: str, algo: str, env_id: str) -> list[str]:
+    pattern = os.path.join(glob.escape(log_folder), algo, f"{glob.escape(env_id)}_[0-9]*")
+    return sorted(p for p in glob.glob(pattern) if os.path.isdir(p))
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags that pick a run's model and play it (shared by enjoy and the belief analyses)."""
+    parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
+    parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
+    parser.add_argument("-f", "--folder", default=DEFAULT_FOLDER, help="root of the run folders (bepal_zoo.train: logs)")
+    parser.add_argument("--exp-id", type=int, default=0, help="N of the run folder <env>_<N> (0: the latest)")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
+    which.add_argument("--load-checkpoint", type=int, metavar="STEPS", help="load rl_model_<STEPS>_steps.zip")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions")
+    parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
+    parser.add_argument("--device", default="cpu", help="torch device of the policy")
+    parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads (0: their defaults)")
+
+
+def find_run(folder: str, algo: str, env_id: str, exp_id: int = 0) -> str:
+    """The run folder ``<folder>/<algo>/<env_id>_<exp_id>`` (``exp_id`` 0: the latest), or an error naming what exists.
+
+    The default folder, ``bepal-trained-agents``, is looked for in the working directory, then in the checkout
+    the package runs from.
+    """
+    if folder == DEFAULT_FOLDER and not os.path.isdir(folder) and os.path.isdir(CHECKOUT_ZOO):
+        folder = CHECKOUT_ZOO
+    if not os.path.isdir(folder):
+        hint = (
+            f"download an agent with python -m bepal_zoo.load_from_hub --algo {algo} --env {env_id} (it writes "
+            f"{DEFAULT_FOLDER}/), or pass your run folders with -f (bepal_zoo.train writes them to logs: -f logs)"
+        )
+        raise FileNotFoundError(f"No folder {folder!r} here or in a checkout: {hint}")
+    runs = {int(suffix): path for path in run_folders(folder, algo, env_id) if (suffix := path.rsplit("_", 1)[1]).isdigit()}
+    if not runs:
+        algos = [name for name in ALGOS if run_folders(folder, name, env_id)]
+        algo_dir = os.path.join(folder, algo)
+        names = os.listdir(algo_dir) if os.path.isdir(algo_dir) else []
+        envs = sorted({name.rsplit("_", 1)[0] for name in names if "_" in name and name.rsplit("_", 1)[1].isdigit()})
+        raise FileNotFoundError(
+            f"No runs of {algo} on {env_id} under {folder}; {algo} has runs on: {', '.join(envs) or 'nothing'}; "
+            f"algos with {env_id} runs: {', '.join(algos) or 'none'}"
+        )
+    if exp_id < 0:
+        raise ValueError(f"--exp-id must be >= 0 (0: the latest run), got {exp_id}")
+    exp_id = exp_id or get_latest_run_id(os.path.join(folder, algo), env_id)
+    if exp_id not in runs:
+        raise FileNotFoundError(
+            f"No run folder {os.path.join(folder, algo, f'{env_id}_{exp_id}')}; "
+            f"valid --exp-id: {', '.join(map(str, sorted(runs)))} (0: the latest)"
+        )
+    return runs[exp_id]
+
+
+def model_path(run: str, env_id: str, load_best: bool = False, load_checkpoint: int | None = None) -> str:
+    """The model file to load from ``run``, or an error naming the models there."""
+    steps = [step for step, _ in run_folder.checkpoints(run)]
+    listed = f"checkpoints (--load-checkpoint): {', '.join(map(str, steps))}" if steps else "no checkpoints (--save-freq)"
+    if load_checkpoint is not None:
+        path = os.path.join(run, f"rl_model_{load_checkpoint}_steps.zip")
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"No checkpoint of {load_checkpoint} steps in {run}; {listed}")
+        return path
+    name = "best_model.zip" if load_best else f"{env_id}.zip"
+    path = os.path.join(run, name)
+    if not os.path.isfile(path):
+        others = [n for n in ("best_model.zip", f"{env_id}.zip") if n != name and os.path.isfile(os.path.join(run, n))]
+        why = "it is saved at evaluations (--eval-freq)" if load_best else "the run may still be training"
+        raise FileNotFoundError(f"No {name} in {run} ({why}); there: {', '.join(others) or 'no other model'}; {listed}")
+    return path
+
+
+def run_env_kwargs(run: str, env_id: str) -> dict[str, Any]:
+    """The ``env_kwargs`` the run trained with (``<run>/<env_id>/config.yml``), less ``n_workers``."""
+    path = os.path.join(run, env_id, "config.yml")
+    if not os.path.isfile(path):
+        print(f"No {path}: playing {env_id} with its default settings", file=sys.stderr)
+        return {}
+    with open(path) as file:
+        config = yaml.safe_load(file) or {}
+    kwargs = dict(config.get("env_kwargs") or {})
+    kwargs.pop("n_workers", None)
+    return kwargs
+
+
+# -------------------------------------------------------------------------------------------- recordings
+def check_video() -> None:
+    """Fail before playing when ``--video`` cannot be written."""
+    try:
+        import imageio.v2  # noqa: F401
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError as error:
+        raise RuntimeError(
+            f"--video needs imageio and imageio-ffmpeg ({error}): pip install imageio imageio-ffmpeg; "
+            "--gif PATH records an animated GIF without them"
+        ) from error
+
+
+def write_gif(frames: list[np.ndarray], path: str, fps: float = 5.0) -> None:
+    """Animated GIF of ``(H, W, 3)`` uint8 frames, looping (Pillow merges identical consecutive frames)."""
+    from PIL import Image
+
+    images = [Image.fromarray(frame) for frame in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+
+
+def write_video(frames: list[np.ndarray], path: str, fps: float = 5.0) -> None:
+    """mp4 of ``(H, W, 3)`` uint8 frames with imageio's ffmpeg writer."""
+    check_video()
+    import imageio.v2 as imageio
+
+    imageio.mimwrite(path, frames, fps=fps)  # type: ignore[arg-type]

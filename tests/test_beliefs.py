@@ -1,4 +1,4 @@
-"""bepal_zoo.beliefs, bepal_zoo.belief_correlation and their shared decoding (bepal_zoo.analysis) on tiny real runs."""
+"""The belief analyses (bepal_zoo.analysis: beliefs, belief_correlation, their shared decoding) on tiny real runs."""
 
 import argparse
 import contextlib
@@ -14,11 +14,11 @@ import torch as th
 from PIL import Image
 
 from bepal_envs import make_vec_env
-from bepal_zoo.analysis import load_run, play_and_decode
-from bepal_zoo.belief_correlation import average_ranks, belief_correlation
-from bepal_zoo.beliefs import beliefs, draw_step
+from bepal_zoo.analysis.decoding import load_run, play_and_decode
+from bepal_zoo.analysis.belief_correlation import average_ranks, belief_correlation
+from bepal_zoo.analysis.beliefs import beliefs, draw_step
 from bepal_zoo.bepal.bepal import BEPAL
-from bepal_zoo.bepal.policies import TeamState
+from bepal_zoo.common.type_aliases import TeamState
 from bepal_zoo.train import train
 
 matplotlib.use("Agg")
@@ -42,7 +42,7 @@ def root(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def drawn(root, tmp_path_factory):
-    """What ``python -m bepal_zoo.beliefs`` returns and prints, and its output folder."""
+    """What ``python -m bepal_zoo.analysis.beliefs`` returns and prints, and its output folder."""
     out = str(tmp_path_factory.mktemp("beliefs"))
     argv = ["--algo", "bepal", "--env", "pp", "-f", root, "--agent", str(AGENT), "--seed", str(SEED), "--steps", str(STEPS)]
     printed = io.StringIO()

@@ -12,7 +12,8 @@ import yaml
 from PIL import Image
 
 import bepal_zoo.enjoy as enjoy_module
-from bepal_zoo.enjoy import enjoy, run_env_kwargs
+from bepal_zoo.enjoy import enjoy
+from bepal_zoo.utils import run_env_kwargs
 from bepal_zoo.plots import curves, table
 from bepal_zoo.train import train
 
@@ -102,7 +103,7 @@ def test_enjoy_errors_name_the_valid_choices(root, tmp_path, monkeypatch):
     with pytest.raises(FileNotFoundError, match="algos with pp runs: bepal, tarmac"):
         enjoy(["--algo", "magic", "--env", "pp", "-f", root])
     monkeypatch.chdir(tmp_path)  # no bepal-trained-agents folder here, nor in the checkout
-    monkeypatch.setattr("bepal_zoo.enjoy.CHECKOUT_ZOO", str(tmp_path / "absent"))
+    monkeypatch.setattr("bepal_zoo.utils.CHECKOUT_ZOO", str(tmp_path / "absent"))
     with pytest.raises(FileNotFoundError, match=r"load_from_hub --algo bepal --env pp .* -f logs"):
         enjoy(["--algo", "bepal", "--env", "pp"])
     with pytest.raises(SystemExit):

@@ -3,7 +3,8 @@ import pytest
 import torch as th
 from gymnasium import spaces
 
-from bepal_zoo.bepal.policies import CommActorCriticPolicy, TeamState
+from bepal_zoo.common.policies import CommActorCriticPolicy
+from bepal_zoo.common.type_aliases import TeamState
 from bepal_zoo.common.comm import MAGICComm, MeanComm, TarMACComm
 
 B, N, H, OBS = 3, 4, 16, 7

@@ -120,5 +120,7 @@ def test_a_module_that_no_longer_counts_as_learning_code_does_not_block_a_resume
     code = run_folder.code_fingerprint()
     run_folder.save_code_fingerprint(str(tmp_path), {**code, "bepal_zoo/utils.py": "0" * 16})
     run_folder.check_unchanged(str(tmp_path), str(tmp_path / "none.yml"), {}, code)  # no error
-    with pytest.raises(ValueError, match=r"code bepal_zoo/bepal/policies\.py changed"):
-        run_folder.check_unchanged(str(tmp_path), str(tmp_path / "none.yml"), {}, {**code, "bepal_zoo/bepal/policies.py": "1"})
+    with pytest.raises(ValueError, match=r"code bepal_zoo/common/policies\.py changed"):
+        run_folder.check_unchanged(
+            str(tmp_path), str(tmp_path / "none.yml"), {}, {**code, "bepal_zoo/common/policies.py": "1"}
+        )

@@ -75,6 +75,19 @@ def test_bad_names_list_the_valid_ones(tmp_path):
         split_hyperparams("bepal", {"aux_coef": 0})
 
 
+def test_a_grid_loss_without_a_grid_target_is_refused_when_settings_are_read(tmp_path):
+    pp = read_hyperparams("bepal", "pp")
+    assert pp["grid_coef"] > 0 and split_hyperparams("bepal", pp, "pp")
+    with pytest.raises(ValueError, match="needs env_kwargs belief_grid: true"):
+        split_hyperparams("bepal", {**pp, "env_kwargs": {"belief_grid": False}}, "pp")
+    with pytest.raises(ValueError, match="which tj-hard has not; set grid_coef: 0.0, or use one of pp, "):
+        split_hyperparams("bepal", {**read_hyperparams("bepal", "tj-hard"), "grid_coef": 0.1}, "tj-hard")
+    # a baseline never decodes, whatever its grid_coef says; lambda = 0 turns the grid loss off too
+    split_hyperparams("tarmac", {"grid_coef": 0.1}, "tj-hard")
+    with pytest.raises(ValueError, match="grid_coef 0.5 needs a grid belief target"):  # before any env is made
+        train(["--algo", "bepal", "--env", "tj-easy", "--hyperparams", "grid_coef:0.5", "-n", "64", "-f", str(tmp_path)])
+
+
 def test_schedules_are_parsed_without_eval():
     assert parse_schedule("learning_rate", 3e-4) == 3e-4
     linear = parse_schedule("learning_rate", "lin_1e-3")
@@ -115,14 +128,14 @@ def test_set_param_rejects_unknown_fields():
 
 
 def test_benchmark_runs(capsys):
-    from bepal_zoo.benchmark import main as benchmark
+    from bepal_zoo.speed import main as benchmark
 
     benchmark(["--envs", "tj-easy", "--n-envs", "4", "--iterations", "1", "--num-threads", "1", "--n-epochs", "2"])
     assert "tj-easy" in capsys.readouterr().out
 
 
 def test_benchmark_passes_env_kwargs_to_the_games():
-    from bepal_zoo.benchmark import make_model
+    from bepal_zoo.speed import make_model
 
     model = make_model("tj-easy", 4, None, 8, "tarmac", env_kwargs={"add_rate": 0.05})
     assert model.get_env().game.config.add_rate == 0.05
@@ -130,7 +143,7 @@ def test_benchmark_passes_env_kwargs_to_the_games():
 
 
 def test_env_benchmark_runs(capsys):
-    from bepal_envs.benchmark import main as benchmark
+    from bepal_envs.speed import main as benchmark
 
     benchmark(["--envs", "pp", "tj-easy", "--n-envs", "4", "--steps", "45", "--single-steps", "45"])
     out = capsys.readouterr().out

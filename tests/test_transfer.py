@@ -1,4 +1,4 @@
-"""bepal_zoo.transfer on tiny real training runs: Table 3's layout, its values, and mismatched observations."""
+"""bepal_zoo.analysis.transfer on tiny real training runs: Table 3's layout, its values, and mismatched observations."""
 
 import csv
 
@@ -10,9 +10,9 @@ from stable_baselines3.common.utils import set_random_seed
 from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.evaluation import evaluate_team_policy
-from bepal_zoo.enjoy import find_run
+from bepal_zoo.utils import find_run
 from bepal_zoo.train import train
-from bepal_zoo.transfer import transfer
+from bepal_zoo.analysis.transfer import transfer
 
 th.set_num_threads(1)
 

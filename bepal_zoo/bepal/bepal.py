@@ -27,8 +27,9 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import FloatSchedule, explained_variance
 
 from bepal_envs.vec_env import TeamVecEnv
-from bepal_zoo.bepal.policies import CommActorCriticPolicy, CommNetPolicy, IC3NetPolicy, MAGICPolicy, TarMACPolicy, TeamState
-from bepal_zoo.common.belief import masked_mse, vector_target_shape, vector_targets
+from bepal_zoo.bepal.policies import CommActorCriticPolicy, CommNetPolicy, IC3NetPolicy, MAGICPolicy, TarMACPolicy
+from bepal_zoo.common.type_aliases import TeamState
+from bepal_zoo.common.belief import decoder_shapes, masked_mse, vector_targets
 from bepal_zoo.common.buffers import TeamRolloutBuffer
 from bepal_zoo.common.distributed import average_gradients, broadcast_parameters, world_size
 
@@ -172,17 +173,10 @@ class BEPAL(OnPolicyAlgorithm):
         extras = None if self.env is None else self.env.get_extras()  # type: ignore[attr-defined]
         if self.env is not None:
             self.vector_target = self.env.get_attr("vector_target")[0]
-        if extras is not None and self.aux_coef > 0 and self.vector_coef > 0:
-            n_entities = extras["positions"].shape[1]
-            n_features = extras["entity_features"].shape[-1] if "entity_features" in extras else 0
-            policy_kwargs.setdefault(
-                "vector_decoder", vector_target_shape(self.vector_target, n_agents, n_entities, n_features)
-            )
-        if extras is not None and self.aux_coef > 0 and self.grid_coef > 0:
-            if "belief_grid" not in extras:
-                raise ValueError("grid_coef > 0 needs an env made with belief_grid=True (it provides the grid targets)")
-            channels, grid_size = extras["belief_grid"].shape[2], extras["belief_grid"].shape[-1]
-            policy_kwargs.setdefault("grid_decoder", (channels, grid_size))
+        if extras is not None:
+            vector, grid = self.aux_coef > 0 and self.vector_coef > 0, self.aux_coef > 0 and self.grid_coef > 0
+            for key, shape in decoder_shapes(self.vector_target, extras, n_agents, vector, grid).items():
+                policy_kwargs.setdefault(key, shape)
         self.rollout_buffer = TeamRolloutBuffer(  # type: ignore[assignment]
             self.n_steps, self.n_envs, n_agents, obs_dim, self.device, self.gamma, self.gae_lambda, self.grid_every
         )

@@ -119,6 +119,27 @@ def vector_target_shape(kind: str, n_agents: int, n_entities: int, n_features: i
     raise ValueError(f"Unknown vector target {kind!r}; valid choices: {', '.join(VECTOR_TARGETS)}")
 
 
+def decoder_shapes(
+    kind: str, extras: dict[str, np.ndarray], n_agents: int, vector: bool, grid: bool
+) -> dict[str, tuple[int, int]]:
+    """The policy's ``vector_decoder`` / ``grid_decoder`` shapes for the targets an env gives in ``extras``.
+
+    :param kind: the env's vector target kind (see the module docstring)
+    :param extras: one ``get_extras()`` of the env (``positions`` ``(B, E, 2)``, ``entity_features``, ``belief_grid``)
+    :param vector: build the vector decoder (its loss has a weight)
+    :param grid: build the grid decoder
+    """
+    shapes = {}
+    if vector:
+        n_features = extras["entity_features"].shape[-1] if "entity_features" in extras else 0
+        shapes["vector_decoder"] = vector_target_shape(kind, n_agents, extras["positions"].shape[1], n_features)
+    if grid:
+        if "belief_grid" not in extras:
+            raise ValueError("grid_coef > 0 needs an env made with belief_grid=True (it provides the grid targets)")
+        shapes["grid_decoder"] = (extras["belief_grid"].shape[2], extras["belief_grid"].shape[-1])
+    return shapes
+
+
 def masked_mse(prediction: th.Tensor, target: th.Tensor, mask: th.Tensor) -> th.Tensor:
     """Mean squared error over the agents in ``mask`` (broadcast over the trailing target axes)."""
     error = (prediction - target).pow(2)

@@ -7,7 +7,7 @@ from typing import NamedTuple
 import numpy as np
 import torch as th
 
-from bepal_zoo.bepal.policies import TeamState
+from bepal_zoo.common.type_aliases import TeamState
 
 
 class TeamRolloutSamples(NamedTuple):

@@ -9,7 +9,7 @@ from typing import Any, cast
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from bepal_zoo.bepal.policies import CommActorCriticPolicy
+from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import evaluate_team_policy
 from bepal_zoo.common.run_folder import atomic_save_model, atomic_savez, write_status
 

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
-from bepal_zoo.bepal.policies import CommActorCriticPolicy
+from bepal_zoo.common.policies import CommActorCriticPolicy
 
 
 #: settings of the training run that the eval envs keep: they fix the observation the model reads

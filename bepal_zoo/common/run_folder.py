@@ -45,7 +45,7 @@ _ENVS = Path(bepal_envs.__file__).resolve().parent
 _COMMON = _ZOO / "common"
 LEARNING_CODE = (
     _ZOO / "bepal",
-    *(_COMMON / name for name in ("belief.py", "buffers.py", "comm.py", "distributed.py")),
+    *(_COMMON / name for name in ("belief.py", "buffers.py", "comm.py", "distributed.py", "policies.py", "type_aliases.py")),
     _ENVS,
 )
 

@@ -13,16 +13,12 @@ from __future__ import annotations
 
 import argparse
 import csv
-import glob
 import os
 import sys
 
 import numpy as np
 
-
-def run_folders(log_folder: str, algo: str, env_id: str) -> list[str]:
-    pattern = os.path.join(glob.escape(log_folder), algo, f"{glob.escape(env_id)}_[0-9]*")
-    return sorted(p for p in glob.glob(pattern) if os.path.isdir(p))
+from bepal_zoo.utils import run_folders
 
 
 def eval_runs(log_folder: str, algo: str, env_id: str, key: str) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -13,7 +13,8 @@ import numpy as np
 import yaml
 
 from bepal_envs import get_spec
-from bepal_zoo.plots.learning_curves import read_curve, run_folders
+from bepal_zoo.plots.learning_curves import read_curve
+from bepal_zoo.utils import run_folders
 
 
 def wall_time(folder: str) -> float:

@@ -15,7 +15,7 @@ import torch.distributed as dist
 import torch.multiprocessing as mp
 
 import bepal_zoo.bepal.bepal as bepal_module
-from bepal_zoo import benchmark
+from bepal_zoo import speed
 from bepal_zoo.common import distributed
 from bepal_zoo.common.threads import set_num_threads
 
@@ -23,7 +23,7 @@ from bepal_zoo.common.threads import set_num_threads
 def worker(rank: int, workers: int, port: int, n_envs: int, batch: int, out) -> None:
     dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=workers)
     set_num_threads(1)
-    model = benchmark.make_model("pp-obstacles", n_envs, None, 8, "tarmac", 4, seed=1000 * rank, batch_size=batch)
+    model = speed.make_model("pp-obstacles", n_envs, None, 8, "tarmac", 4, seed=1000 * rank, batch_size=batch)
     passes, rollouts, last = [], [], [time.perf_counter()]
     average = distributed.average_gradients
 

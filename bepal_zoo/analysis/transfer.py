@@ -1,7 +1,7 @@
 """Play models trained on one env on other envs of the same game (the paper's Table 3, Predator-Prey transfer).
 
-python -m bepal_zoo.transfer --algo bepal --train-env pp-obstacles --eval-envs pp pp-obstacles pp-moving pp-large -f logs
-python -m bepal_zoo.transfer --algo bepal tarmac --train-env pp -f logs --eval-envs pp pp-large --n-episodes 256 -o t.md
+python -m bepal_zoo.analysis.transfer --algo bepal --train-env pp-obstacles --eval-envs pp pp-moving pp-large -f logs
+python -m bepal_zoo.analysis.transfer --algo bepal tarmac --train-env pp -f logs --eval-envs pp pp-large -o t.md
 
 Loads each ``--algo``'s model of its ``--train-env`` run (enjoy's run flags: ``--exp-id``, ``--load-best``,
 ``--load-checkpoint``) and plays it on ``--n-episodes`` episodes of every eval env, built with that env's own
@@ -29,12 +29,11 @@ from stable_baselines3.common.utils import set_random_seed
 
 from bepal_envs import get_spec, list_envs, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
-from bepal_zoo.bepal.policies import CommActorCriticPolicy
+from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import SENSOR_FIELDS, check_obs, evaluate_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.enjoy import DEFAULT_FOLDER, find_run, model_path, run_env_kwargs
+from bepal_zoo.utils import DEFAULT_FOLDER, env_id, find_run, model_path, run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
-from bepal_zoo.train import env_id
 from bepal_zoo.utils import ALGOS, parse_key_values
 
 #: ``{algo: {eval env: {"r": team returns, "l": lengths, <metric>: values}}}``, per episode
@@ -142,7 +141,7 @@ def write_csv(scores: Results, train_env: str, path: str) -> None:
 
 
 def transfer(argv: list[str] | None = None) -> Results:
-    """Run ``python -m bepal_zoo.transfer`` with ``argv``; returns :data:`Results` (per-episode ``r``, ``l``, metrics)."""
+    """Run ``python -m bepal_zoo.analysis.transfer`` with ``argv``: per-episode ``r``, ``l`` and metrics."""
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     if args.n_episodes < 1 or args.n_envs < 1:
         raise ValueError(f"--n-episodes and --n-envs must be >= 1, got {args.n_episodes} and {args.n_envs}")

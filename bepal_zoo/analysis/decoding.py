@@ -1,4 +1,4 @@
-"""Decode a trained model's beliefs on played episodes (bepal_zoo.beliefs, bepal_zoo.belief_correlation).
+"""Decode a trained model's beliefs on played episodes (bepal_zoo.analysis.beliefs, bepal_zoo.analysis.belief_correlation).
 
 Per step the policy acts as in evaluation (``act``) and the vector belief decoder reads the same belief
 features the training loss decodes: ``h`` (``[h ; m]`` for MAGIC, with the step's stored Gumbel noise).
@@ -20,10 +20,11 @@ from stable_baselines3.common.utils import set_random_seed
 from bepal_envs import make_vec_env
 from bepal_envs.vec_env import TeamVecEnv
 from bepal_zoo.bepal.bepal import BEPAL
-from bepal_zoo.bepal.policies import CommActorCriticPolicy, StepOutput
+from bepal_zoo.common.policies import CommActorCriticPolicy
+from bepal_zoo.common.type_aliases import StepOutput
 from bepal_zoo.common.belief import vector_targets
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.enjoy import find_run, model_path, run_env_kwargs
+from bepal_zoo.utils import find_run, model_path, run_env_kwargs
 
 NO_DECODER = "no vector belief decoder: trained with aux_coef=0 or vector_coef=0, as tarmac, magic, ic3net and commnet are"
 

@@ -1,11 +1,11 @@
 """Training speed: env-steps/s of the env alone, of rollouts (env + policy) and of full training.
 
-    python -m bepal_zoo.benchmark                                  # pp-obstacles and tj-hard
-    python -m bepal_zoo.benchmark --envs pp-moving --n-envs 128 --num-threads 1
-    python -m bepal_zoo.benchmark --envs rware --n-envs 64 --n-steps 50 --teacher   # the warm-up phase
-    python -m bepal_zoo.benchmark --envs grf-3v1 --n-envs 16 --n-epochs 4 --batch-size 8 --num-threads 1 --repeats 3
-    python -m bepal_zoo.benchmark --envs pp-obstacles --n-envs 128 --n-epochs 4 --num-threads 1 --workers 1 2
-    python -m bepal_zoo.benchmark --envs grf-3v1 --n-envs 32 --n-steps 80 --n-epochs 4 --batch-size 16 \
+    python -m bepal_zoo.speed                                  # pp-obstacles and tj-hard
+    python -m bepal_zoo.speed --envs pp-moving --n-envs 128 --num-threads 1
+    python -m bepal_zoo.speed --envs rware --n-envs 64 --n-steps 50 --teacher   # the warm-up phase
+    python -m bepal_zoo.speed --envs grf-3v1 --n-envs 16 --n-epochs 4 --batch-size 8 --num-threads 1 --repeats 3
+    python -m bepal_zoo.speed --envs pp-obstacles --n-envs 128 --n-epochs 4 --num-threads 1 --workers 1 2
+    python -m bepal_zoo.speed --envs grf-3v1 --n-envs 32 --n-steps 80 --n-epochs 4 --batch-size 16 \
         --num-threads 1 --workers 2 --env-kwargs n_workers:1   # each worker steps its engines in-process
 
 Full training is ``BEPAL.learn`` (rollout + update) with TarMAC and every belief decoder the env supports

@@ -1,8 +1,8 @@
 """Speed and random-policy statistics of the environments.
 
-    python -m bepal_envs.benchmark                       # every id, B=256
-    python -m bepal_envs.benchmark --envs pp-moving tj-hard --n-envs 256 --steps 400
-    python -m bepal_envs.benchmark --envs grf-3v1 --n-envs 16 --steps 100 --single-steps 400
+    python -m bepal_envs.speed                       # every id, B=256
+    python -m bepal_envs.speed --envs pp-moving tj-hard --n-envs 256 --steps 400
+    python -m bepal_envs.speed --envs grf-3v1 --n-envs 16 --steps 100 --single-steps 400
 
 For each id it prints env-steps/s (one env-step = one game advanced by one step) of the batched
 TeamVecEnv with random actions, including observations and belief targets (``get_extras`` every step,

@@ -1,7 +1,7 @@
 """Draw one agent's decoded beliefs over a Predator-Prey episode, step by step (the paper's Figure 4).
 
-python -m bepal_zoo.beliefs --algo bepal --env pp-moving -f logs --agent 1 -o beliefs/
-python -m bepal_zoo.beliefs --algo bepal --env pp -f logs --exp-id 2 --seed 3 --steps 10 --deterministic -o beliefs/
+python -m bepal_zoo.analysis.beliefs --algo bepal --env pp-moving -f logs --agent 1 -o beliefs/
+python -m bepal_zoo.analysis.beliefs --algo bepal --env pp -f logs --exp-id 2 --seed 3 --steps 10 --deterministic -o beliefs/
 
 Plays game 0's first episode (``--seed`` seeds the game and the sampled actions) with the run's model and
 its vector belief decoder, and writes per step ``step_<t>.png`` and all steps as ``beliefs.gif`` to ``-o``:
@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from bepal_zoo.analysis import DecodedEpisode, load_run, play_and_decode
-from bepal_zoo.enjoy import add_run_arguments, write_gif
+from bepal_zoo.analysis.decoding import DecodedEpisode, load_run, play_and_decode
+from bepal_zoo.utils import add_run_arguments, write_gif
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -155,7 +155,7 @@ def write_frames(
 
 
 def beliefs(argv: list[str] | None = None) -> dict[str, Any]:
-    """Run ``python -m bepal_zoo.beliefs`` with ``argv``.
+    """Run ``python -m bepal_zoo.analysis.beliefs`` with ``argv``.
 
     :return: ``{"episode": the DecodedEpisode, "errors": agent K's per-step error (T,), "paths": PNGs, then the GIF}``
     """
@@ -163,7 +163,7 @@ def beliefs(argv: list[str] | None = None) -> dict[str, Any]:
     model, env = load_run(args, n_envs=1)
     try:
         if not env.game.has_belief_grid:
-            raise ValueError(f"bepal_zoo.beliefs draws belief grids; {args.env} has none (the Predator-Prey ids do)")
+            raise ValueError(f"bepal_zoo.analysis.beliefs draws belief grids; {args.env} has none (the Predator-Prey ids do)")
         if not 0 <= args.agent < env.n_agents:
             raise ValueError(f"--agent must be in [0, {env.n_agents}), got {args.agent}")
         episode = play_and_decode(model, env, 1, args.deterministic, frames=True)[0]

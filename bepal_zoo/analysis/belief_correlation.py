@@ -1,7 +1,7 @@
 """Belief accuracy against performance, episode by episode (the paper's Table 2 and Figure 5).
 
-python -m bepal_zoo.belief_correlation --algo bepal --env pp -f logs --n-episodes 200 -o scatter.png
-python -m bepal_zoo.belief_correlation --algo bepal --env tj-hard -f logs --exp-id 2 --deterministic -o tj.png
+python -m bepal_zoo.analysis.belief_correlation --algo bepal --env pp -f logs --n-episodes 200 -o scatter.png
+python -m bepal_zoo.analysis.belief_correlation --algo bepal --env tj-hard -f logs --exp-id 2 --deterministic -o tj.png
 
 Plays ``--n-episodes`` episodes on ``--n-envs`` games at once with the run's model and its vector belief
 decoder (any env with a vector target: pp*, tj*, rware, grf-3v1). Per episode: the belief error, the
@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 
 from bepal_envs import get_spec
-from bepal_zoo.analysis import load_run, play_and_decode
-from bepal_zoo.enjoy import add_run_arguments
+from bepal_zoo.analysis.decoding import load_run, play_and_decode
+from bepal_zoo.utils import add_run_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -96,7 +96,7 @@ def write_csv(errors: np.ndarray, scores: np.ndarray, metric: str, path: str) ->
 
 
 def belief_correlation(argv: list[str] | None = None) -> dict[str, Any]:
-    """Run ``python -m bepal_zoo.belief_correlation`` with ``argv``.
+    """Run ``python -m bepal_zoo.analysis.belief_correlation`` with ``argv``.
 
     :return: ``{"errors": (n,), "scores": (n,), "metric": name, "higher_is_better": bool, "pearson": r,
         "spearman": rho}``, per episode in the order the episodes finished

@@ -1,0 +1,313 @@
+"""The communicating recurrent actor-critic shared by all agents, and one class per communication type.
+
+Per step, for all ``B x N`` agents at once::
+
+    TarMAC / IC3Net / CommNet:  e = Enc(o);  m = Comm(h_prev, gates_prev, alive);  h, c = LSTM(e + m, (h_prev, c_prev))
+    MAGIC:                      e = Enc(o);  h, c = LSTM(e, (h_prev, c_prev));    m = Comm(h, alive)
+    heads on f = h (or [h ; m] for MAGIC): action logits, talk/silent gate logits, value
+
+Belief decoders read f (vector) and ``[f ; c]`` (grid); they exist only when asked for and only the
+training loss calls them: ``predict()`` and rollouts never do, and :meth:`strip_belief` removes them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
+from torch.distributions import Categorical
+
+from bepal_zoo.common.belief import GridDecoder, VectorDecoder
+from bepal_zoo.common.comm import COMM_TYPES, MAGICComm, MeanComm, TarMACComm
+from bepal_zoo.common.type_aliases import SequenceOutput, StepOutput, TeamState
+
+
+class CommActorCriticPolicy(BasePolicy):
+    """Recurrent communicating actor-critic with one parameter set for all agents.
+
+    :param observation_space: ``Box`` of shape ``(N, obs_dim)`` (one team)
+    :param action_space: ``MultiDiscrete`` with N equal entries
+    :param lr_schedule: learning-rate schedule (for the optimizer)
+    :param comm: ``"tarmac"``, ``"magic"``, ``"ic3net"``, ``"commnet"`` or ``"none"``
+    :param hidden_size: LSTM size H
+    :param gate: learn the IC3Net talk/silent gate (False: everyone always talks; ignored by MAGIC)
+    :param comm_kwargs: extra arguments of the communication block
+    :param vector_decoder: ``(n_entities, n_features)`` of the vector belief decoder, or None
+    :param grid_decoder: ``(channels, grid_size)`` of the grid belief decoder, or None
+    :param optimizer_class: optimizer (Adam by default)
+    :param optimizer_kwargs: its arguments
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        action_space: spaces.MultiDiscrete,
+        lr_schedule: Schedule,
+        comm: str = "tarmac",
+        hidden_size: int = 64,
+        gate: bool = True,
+        comm_kwargs: dict[str, Any] | None = None,
+        vector_decoder: tuple[int, int] | None = None,
+        grid_decoder: tuple[int, int] | None = None,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        use_sde: bool = False,
+    ) -> None:
+        if comm not in COMM_TYPES:
+            raise ValueError(f"Unknown comm {comm!r}; valid choices: {', '.join(COMM_TYPES)}")
+        if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 2:
+            raise ValueError(f"observation_space must be a Box of shape (n_agents, obs_dim), got {observation_space}")
+        if not isinstance(action_space, spaces.MultiDiscrete) or len(set(action_space.nvec.tolist())) != 1:
+            raise ValueError(f"action_space must be a MultiDiscrete with one entry per agent, got {action_space}")
+        super().__init__(observation_space, action_space, optimizer_class=optimizer_class, optimizer_kwargs=optimizer_kwargs)
+        self.n_agents, obs_dim = observation_space.shape
+        self.n_actions = int(action_space.nvec[0])
+        self.comm_type, self.hidden_size = comm, hidden_size
+        self.gated = gate and comm in ("tarmac", "ic3net")
+        self.comm_kwargs = comm_kwargs or {}
+        self.vector_shape = tuple(vector_decoder) if vector_decoder else None
+        self.grid_shape = tuple(grid_decoder) if grid_decoder else None
+        H = hidden_size
+        self.encoder = nn.Linear(obs_dim, H)
+        self.lstm = nn.LSTMCell(H, H)
+        self.comm: nn.Module | None = {
+            "tarmac": lambda: TarMACComm(H, **self.comm_kwargs),
+            "magic": lambda: MAGICComm(H, **self.comm_kwargs),
+            "ic3net": lambda: MeanComm(H),
+            "commnet": lambda: MeanComm(H),
+            "none": lambda: None,
+        }[comm]()
+        self.features_size = 2 * H if comm == "magic" else H
+        self.action_net = nn.Linear(self.features_size, self.n_actions)
+        self.gate_net = nn.Linear(self.features_size, 2) if self.gated else None
+        self.value_net = nn.Linear(self.features_size, 1)
+        self.vector_decoder = VectorDecoder(self.features_size, H, *self.vector_shape) if self.vector_shape else None
+        self.grid_decoder = GridDecoder(self.features_size + H, *self.grid_shape) if self.grid_shape else None
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            comm=self.comm_type,
+            hidden_size=self.hidden_size,
+            gate=self.gated,
+            comm_kwargs=self.comm_kwargs,
+            vector_decoder=self.vector_shape,
+            grid_decoder=self.grid_shape,
+            lr_schedule=self._dummy_schedule,
+        )
+        return data
+
+    def strip_belief(self) -> None:
+        """Drop the belief decoders (a zoo agent plays without them)."""
+        self.vector_decoder = self.grid_decoder = None
+        self.vector_shape = self.grid_shape = None
+
+    # ------------------------------------------------------------------------------------------ core step
+    def initial_state(self, n_envs: int) -> TeamState:
+        zeros = th.zeros(n_envs, self.n_agents, self.hidden_size, device=self.device)
+        return TeamState(zeros, zeros.clone(), th.zeros(n_envs, self.n_agents, device=self.device))
+
+    @staticmethod
+    def reset_state(state: TeamState, starts: th.Tensor) -> TeamState:
+        """Zero the state of agents where ``starts`` ``(B, N)`` is true (new episode or new agent)."""
+        keep = (~starts).float()
+        return TeamState(state.hidden * keep.unsqueeze(-1), state.cell * keep.unsqueeze(-1), state.gate * keep)
+
+    def sample_noise(self, n_envs: int) -> th.Tensor | None:
+        if isinstance(self.comm, MAGICComm):
+            return self.comm.sample_noise(n_envs, self.n_agents, self.device)
+        return None
+
+    def core(
+        self, obs: th.Tensor, state: TeamState, alive: th.Tensor, noise: th.Tensor | None = None
+    ) -> tuple[th.Tensor, TeamState]:
+        """One step of the team: belief features ``(B, N, F)`` and the new state (gate left unchanged)."""
+        B, N, _ = obs.shape
+        encoded = self.encoder(obs)
+        hidden, cell = state.hidden, state.cell
+        message = None
+        if self.comm_type in ("tarmac", "ic3net", "commnet"):
+            assert self.comm is not None
+            senders = alive & (state.gate > 0.5) if self.gated else alive
+            encoded = encoded + self.comm(hidden, senders, alive)
+        hidden, cell = self.lstm(encoded.reshape(B * N, -1), (hidden.reshape(B * N, -1), cell.reshape(B * N, -1)))
+        live = alive.unsqueeze(-1).float()
+        hidden, cell = hidden.view(B, N, -1) * live, cell.view(B, N, -1) * live
+        features = hidden
+        if self.comm_type == "magic":
+            assert isinstance(self.comm, MAGICComm) and noise is not None
+            message = self.comm(hidden, alive, alive, noise)
+            features = th.cat([hidden, message], dim=-1)
+        return features, TeamState(hidden, cell, state.gate)
+
+    def heads(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor | None, th.Tensor]:
+        gate_logits = self.gate_net(features) if self.gate_net is not None else None
+        return self.action_net(features), gate_logits, self.value_net(features).squeeze(-1)
+
+    # ------------------------------------------------------------------------------------------ acting
+    @th.no_grad()
+    def act(
+        self,
+        obs: th.Tensor,
+        state: TeamState,
+        starts: th.Tensor,
+        alive: th.Tensor,
+        deterministic: bool = False,
+        forced: tuple[th.Tensor, th.Tensor] | None = None,
+    ) -> StepOutput:
+        """Sample actions and gates for one step of every team (rollouts and ``predict``).
+
+        :param forced: ``(actions (B, N), games (B,))``: in those games the given actions (a teacher's) are
+            executed instead, and the log-probabilities are the policy's for them; gates are always sampled
+        """
+        state = self.reset_state(state, starts)
+        noise = self.sample_noise(obs.shape[0])
+        features, state = self.core(obs, state, alive, noise)
+        logits, gate_logits, values = self.heads(features)
+        dist = Categorical(logits=logits, validate_args=False)
+        actions = logits.argmax(-1) if deterministic else dist.sample()
+        if forced is not None:
+            actions = th.where(forced[1][:, None], forced[0], actions)
+        log_probs = dist.log_prob(actions)
+        if gate_logits is not None:
+            gate_dist = Categorical(logits=gate_logits, validate_args=False)
+            gates = gate_logits.argmax(-1) if deterministic else gate_dist.sample()
+            log_probs = log_probs + gate_dist.log_prob(gates)
+        else:
+            gates = th.ones_like(actions)
+        gates = gates * alive
+        return StepOutput(actions, gates, values, log_probs, TeamState(state.hidden, state.cell, gates.float()), noise)
+
+    @th.no_grad()
+    def value_of(self, obs: th.Tensor, state: TeamState, alive: th.Tensor) -> th.Tensor:
+        """Values ``(B, N)`` of the observations reached from ``state`` (to bootstrap time limits)."""
+        features, _ = self.core(obs, state, alive, self.sample_noise(obs.shape[0]))
+        return self.heads(features)[2]
+
+    def evaluate_sequence(
+        self,
+        obs: th.Tensor,
+        init_state: TeamState,
+        starts: th.Tensor,
+        alive: th.Tensor,
+        actions: th.Tensor,
+        gates: th.Tensor,
+        noise: th.Tensor | None = None,
+        bptt_len: int = 10,
+        decode: bool = False,
+        grid_steps: np.ndarray | None = None,
+    ) -> SequenceOutput:
+        """Re-run stored team trajectories with gradients (truncated BPTT every ``bptt_len`` steps).
+
+        :param obs: ``(T, B, N, obs_dim)``; ``starts``, ``alive``, ``actions``, ``gates`` ``(T, B, N)``
+        :param noise: MAGIC's stored Gumbel noise ``(T, B, N, N, 2)``, so updates see the rollout's graphs
+        :param decode: also run the belief decoders (vector on every step, grid on ``grid_steps``)
+        """
+        T = obs.shape[0]
+        state = init_state
+        features, cells = [], []
+        for t in range(T):
+            state = self.reset_state(state, starts[t])
+            feat, state = self.core(obs[t], state, alive[t], None if noise is None else noise[t])
+            features.append(feat)
+            cells.append(state.cell)
+            state = TeamState(state.hidden, state.cell, gates[t].float())
+            if (t + 1) % bptt_len == 0:
+                state = TeamState(state.hidden.detach(), state.cell.detach(), state.gate)
+        feats = th.stack(features)
+        logits, gate_logits, values = self.heads(feats)
+        action_log_probs = th.log_softmax(logits, dim=-1)
+        dist = Categorical(logits=logits, validate_args=False)
+        log_probs, entropy = dist.log_prob(actions), dist.entropy()
+        if gate_logits is not None:
+            gate_dist = Categorical(logits=gate_logits, validate_args=False)
+            log_probs = log_probs + gate_dist.log_prob(gates)
+            entropy = entropy + gate_dist.entropy()
+        vector = grid = None
+        if decode and self.vector_decoder is not None:
+            vector = self.vector_decoder(feats)
+        if decode and self.grid_decoder is not None and grid_steps is not None and grid_steps.any():
+            steps = np.flatnonzero(grid_steps)
+            grid = self.grid_decoder(th.cat([feats[steps], th.stack(cells)[steps]], dim=-1))
+        return SequenceOutput(values, log_probs, entropy, action_log_probs, vector, grid)
+
+    # ------------------------------------------------------------------------------------------ SB3 API
+    def _predict(self, observation: Any, deterministic: bool = False) -> th.Tensor:
+        raise NotImplementedError("Team policies are recurrent: use predict(obs, state, episode_start)")
+
+    def forward(self, obs: th.Tensor, deterministic: bool = False) -> th.Tensor:  # type: ignore[override]
+        raise NotImplementedError("Use act() (rollouts) or evaluate_sequence() (updates)")
+
+    def predict(  # type: ignore[override]
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+        alive: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """Actions for team observations, with SB3's recurrent signature.
+
+        :param observation: ``(B, N, obs_dim)`` (or ``(N, obs_dim)`` for one game)
+        :param state: ``(hidden, cell, gate)`` from the previous call, or None at the start
+        :param episode_start: ``(B,)``: games that begin a new episode
+        :param alive: ``(B, N)`` agents in play; by default agents whose observation is not all zeros
+        :return: actions ``(B, N)`` (or ``(N,)``) and the next state
+        """
+        self.set_training_mode(False)
+        single = observation.ndim == 2
+        obs_np = observation[None] if single else observation
+        if obs_np.shape[1:] != self.observation_space.shape:
+            raise ValueError(f"Observation shape {observation.shape} does not match {self.observation_space.shape}")
+        obs = th.as_tensor(obs_np, dtype=th.float32, device=self.device)
+        B = obs.shape[0]
+        alive_t = obs.abs().sum(-1) > 0 if alive is None else th.as_tensor(np.reshape(alive, (B, -1)), device=self.device)
+        team_state = (
+            self.initial_state(B) if state is None else TeamState(*(th.as_tensor(s, device=self.device) for s in state))
+        )
+        starts = th.zeros(B, self.n_agents, dtype=th.bool, device=self.device)
+        if episode_start is not None:
+            starts |= th.as_tensor(np.reshape(episode_start, (B, 1)), dtype=th.bool, device=self.device)
+        out = self.act(obs, team_state, starts, alive_t.bool(), deterministic)
+        actions = out.actions.cpu().numpy()
+        new_state = tuple(s.cpu().numpy() for s in out.state)
+        return (actions[0] if single else actions), new_state
+
+
+class TarMACPolicy(CommActorCriticPolicy):
+    """TarMAC attention over gated teammates' hidden states (BEPAL-Broadcast with belief decoders)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("comm", "tarmac")
+        super().__init__(*args, **kwargs)
+
+
+class MAGICPolicy(CommActorCriticPolicy):
+    """MAGIC scheduler + graph-attention processor (BEPAL-GraphComm with belief decoders)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("comm", "magic")
+        super().__init__(*args, **kwargs)
+
+
+class IC3NetPolicy(CommActorCriticPolicy):
+    """IC3Net: mean of the gated teammates' hidden states."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("comm", "ic3net")
+        super().__init__(*args, **kwargs)
+
+
+class CommNetPolicy(CommActorCriticPolicy):
+    """CommNet: mean of all teammates' hidden states, everyone always talks."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("comm", "commnet")
+        kwargs.setdefault("gate", False)
+        super().__init__(*args, **kwargs)

@@ -1,0 +1,33 @@
+"""The recurrent state of a batch of teams and what the policy's step and sequence passes return."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch as th
+
+
+class TeamState(NamedTuple):
+    """Recurrent state of a batch of teams: LSTM ``hidden``/``cell`` ``(B, N, H)`` and last ``gate`` ``(B, N)``."""
+
+    hidden: th.Tensor
+    cell: th.Tensor
+    gate: th.Tensor
+
+
+class StepOutput(NamedTuple):
+    actions: th.Tensor
+    gates: th.Tensor
+    values: th.Tensor
+    log_probs: th.Tensor
+    state: TeamState
+    noise: th.Tensor | None
+
+
+class SequenceOutput(NamedTuple):
+    values: th.Tensor  # (T, B, N)
+    log_probs: th.Tensor  # (T, B, N) joint log-prob of action and gate
+    entropy: th.Tensor  # (T, B, N)
+    action_log_probs: th.Tensor  # (T, B, N, A), for imitation
+    vector: th.Tensor | None  # (T, B, N, E, F)
+    grid: th.Tensor | None  # (K, B, N, C, G, G) on the requested steps

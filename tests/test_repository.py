@@ -1,0 +1,72 @@
+"""The repository's shape: SB3's layers, capability flags instead of env classes, and docs whose links resolve."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+import bepal_zoo.bepal.policies as bepal_policies
+import bepal_zoo.common.policies as common_policies
+
+ROOT = Path(__file__).resolve().parent.parent
+ZOO = ROOT / "bepal_zoo"
+ALGORITHM_PACKAGES = ("bepal_zoo.bepal",)
+
+
+def imported_modules(path: Path) -> set[str]:
+    modules = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            modules.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            modules.add(node.module)
+            modules.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return modules
+
+
+@pytest.mark.parametrize("path", sorted((ZOO / "common").glob("*.py")), ids=lambda p: p.name)
+def test_common_never_imports_an_algorithm_package(path):
+    bad = [m for m in imported_modules(path) if m.startswith(ALGORITHM_PACKAGES)]
+    assert not bad, f"{path.name} imports {bad}"
+
+
+def test_the_algorithm_package_names_the_shared_policies():
+    for name in ("CommActorCriticPolicy", "TarMACPolicy", "MAGICPolicy", "IC3NetPolicy", "CommNetPolicy"):
+        assert getattr(bepal_policies, name) is getattr(common_policies, name)
+
+
+def test_no_module_outside_the_env_package_asks_for_an_env_class():
+    """What a game can do is a flag on it (``has_belief_grid``, ``has_teacher``), not its class."""
+    env_classes = {"PredatorPrey", "TrafficJunction", "Warehouse", "Football"}
+    found = []
+    for path in ZOO.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "isinstance" and len(node.args) == 2:
+                names = {n.id for n in ast.walk(node.args[1]) if isinstance(n, ast.Name)}
+                names |= {n.attr for n in ast.walk(node.args[1]) if isinstance(n, ast.Attribute)}
+                if names & env_classes:
+                    found.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert not found
+
+
+def markdown_files() -> list[Path]:
+    skip = ("build", ".git", ".pytest_cache", "node_modules")
+    return sorted(p for p in ROOT.rglob("*.md") if not any(part in skip or part.endswith(".egg-info") for part in p.parts))
+
+
+LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
+
+
+@pytest.mark.parametrize("path", markdown_files(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_relative_link_of_the_docs_resolves(path):
+    broken = []
+    for target in LINK.findall(path.read_text()):
+        if re.match(r"[a-z]+:", target) or target.startswith("#"):  # web addresses, anchors in the same page
+            continue
+        file = target.split("#", 1)[0]
+        if not (path.parent / file).exists():
+            broken.append(target)
+    assert not broken, f"{path.relative_to(ROOT)} links to missing {broken}"
