@@ -80,11 +80,11 @@ def test_a_grid_loss_without_a_grid_target_is_refused_when_settings_are_read(tmp
     assert pp["grid_coef"] > 0 and split_hyperparams("bepal", pp, "pp")
     with pytest.raises(ValueError, match="needs env_kwargs belief_grid: true"):
         split_hyperparams("bepal", {**pp, "env_kwargs": {"belief_grid": False}}, "pp")
-    with pytest.raises(ValueError, match="which tj-hard has not; set grid_coef: 0.0, or use one of pp, "):
+    with pytest.raises(ValueError, match=r"which tj-hard has not; set grid_coef: 0\.0, or use one of pp, "):
         split_hyperparams("bepal", {**read_hyperparams("bepal", "tj-hard"), "grid_coef": 0.1}, "tj-hard")
-    # a baseline never decodes, whatever its grid_coef says; lambda = 0 turns the grid loss off too
+    # a baseline never decodes, whatever its grid_coef says
     split_hyperparams("tarmac", {"grid_coef": 0.1}, "tj-hard")
-    with pytest.raises(ValueError, match="grid_coef 0.5 needs a grid belief target"):  # before any env is made
+    with pytest.raises(ValueError, match=r"grid_coef 0\.5 needs a grid belief target"):  # before any env is made
         train(["--algo", "bepal", "--env", "tj-easy", "--hyperparams", "grid_coef:0.5", "-n", "64", "-f", str(tmp_path)])
 
 
