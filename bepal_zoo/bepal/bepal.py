@@ -29,7 +29,7 @@ from stable_baselines3.common.utils import FloatSchedule, explained_variance
 from bepal_envs.vec_env import TeamVecEnv
 from bepal_zoo.bepal.policies import CommActorCriticPolicy, CommNetPolicy, IC3NetPolicy, MAGICPolicy, TarMACPolicy
 from bepal_zoo.common.type_aliases import TeamState
-from bepal_zoo.common.belief import decoder_shapes, masked_mse, vector_targets
+from bepal_zoo.common.belief import decoder_shapes, masked_mse, vector_belief_loss, vector_targets
 from bepal_zoo.common.buffers import TeamRolloutBuffer
 from bepal_zoo.common.distributed import average_gradients, broadcast_parameters, world_size
 
@@ -399,7 +399,7 @@ class BEPAL(OnPolicyAlgorithm):
                 entropy = (out.entropy * mask).sum() / n_valid
                 loss = policy_loss + self.vf_coef * value_loss - self.ent_coef * entropy
                 if out.vector is not None and data.vector_targets is not None:
-                    vector_loss = masked_mse(out.vector, data.vector_targets.unsqueeze(2), mask)
+                    vector_loss = vector_belief_loss(out.vector, data.vector_targets, mask, out.living)
                     loss = loss + self.aux_coef * self.vector_coef * vector_loss
                     log("vector_loss", vector_loss)
                 if out.grid is not None and data.grid_targets is not None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch as th
+import torch.nn.functional as F
 from torch import nn
 
 VECTOR_TARGETS = ("entities", "cars", "state")
@@ -145,3 +146,23 @@ def masked_mse(prediction: th.Tensor, target: th.Tensor, mask: th.Tensor) -> th.
     error = (prediction - target).pow(2)
     error = error.reshape(*mask.shape, -1).mean(-1)
     return (error * mask).sum() / mask.sum().clamp(min=1.0)
+
+
+def vector_belief_loss(
+    prediction: th.Tensor, targets: th.Tensor, mask: th.Tensor, living: th.Tensor | None = None
+) -> th.Tensor:
+    """The vector belief loss: :func:`masked_mse` of every viewer's prediction against the shared targets.
+
+    :param prediction: ``(T, B, N, E, F)``, or ``(M, E, F)`` for the agent-steps ``living`` (flat indices into
+        ``(T, B, N)``, all in ``mask``) when only the agents in play were decoded
+    :param targets: ``(T, B, E, F)``, shared by the N viewers
+    :param mask: ``(T, B, N)`` agents in play
+    """
+    if living is None:
+        return masked_mse(prediction, targets.unsqueeze(2), mask)
+    if len(living) == 0:
+        return prediction.sum() * 0.0
+    game_steps = targets.reshape(-1, *targets.shape[2:])
+    viewed = game_steps.index_select(0, living // mask.shape[-1])  # the targets of each viewer's game-step
+    # every viewer has as many elements, so the mean over all is the mean over viewers of their means
+    return F.mse_loss(prediction, viewed)

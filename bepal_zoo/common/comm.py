@@ -3,11 +3,16 @@
 Each block maps the team's hidden states to one incoming message per agent. ``senders`` marks agents
 whose message may be heard (alive and, with a gate, talking); ``receivers`` marks agents that listen
 (alive). A masked sender has no effect at all on anyone's message (tested), and a masked receiver gets 0.
+
+Given ``living`` (the flat indices into ``B x N`` of the agents in play, a superset of the senders and the
+receivers), a block runs its per-agent layers on those agents only and returns their messages as rows
+``(M, H)``: the same messages (to float rounding) at a fraction of the cost when most slots are empty.
 """
 
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import torch as th
 import torch.nn.functional as F
@@ -20,6 +25,17 @@ def _masked_softmax(scores: th.Tensor, mask: th.Tensor) -> th.Tensor:
     """Softmax over the last axis restricted to ``mask``; rows without any allowed entry give zeros."""
     weights = th.softmax(scores.masked_fill(~mask, -1e9), dim=-1)
     return weights * mask
+
+
+def rows_of(x: th.Tensor, living: th.Tensor) -> th.Tensor:
+    """The rows ``living`` of ``x`` ``(B, N, F)`` as ``(M, F)``."""
+    return x.reshape(-1, x.shape[-1]).index_select(0, living)  # index_select: its backward is a fast index_add
+
+
+def scatter_rows(rows: th.Tensor, living: th.Tensor, lead: tuple[int, ...]) -> th.Tensor:
+    """``(*lead, F)`` zeros with ``rows`` ``(M, F)`` at the flat indices ``living`` (differentiable in ``rows``)."""
+    n_rows = math.prod(lead)
+    return rows.new_zeros(n_rows, rows.shape[-1]).index_copy(0, living, rows).view(*lead, rows.shape[-1])
 
 
 def _no_self(mask: th.Tensor) -> th.Tensor:
@@ -47,16 +63,27 @@ class TarMACComm(nn.Module):
         self.scale = 1.0 / math.sqrt(hidden_size)  # sqrt(H), as in TarMAC's and the authors' code
         self.authors_masking = authors_masking
 
-    def forward(self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor) -> th.Tensor:
+    def forward(
+        self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor | None = None
+    ) -> th.Tensor:
         if self.authors_masking:
             messages = hidden * senders.unsqueeze(-1)
             scores = self.query(hidden) @ self.key(messages).transpose(1, 2) * self.scale
-            return self.out(th.softmax(scores, dim=-1) @ self.value(messages))
-        scores = self.query(hidden) @ self.key(hidden).transpose(1, 2) * self.scale  # (B, N_recv, N_send)
+            out = self.out(th.softmax(scores, dim=-1) @ self.value(messages))
+            return out if living is None else rows_of(out, living)  # every slot takes weight here
+        if living is None:
+            query, key, value = self.query(hidden), self.key(hidden), self.value(hidden)
+        else:  # agents out of play send nothing and hear nothing, so their projections may be anything: zeros
+            rows, lead = rows_of(hidden, living), hidden.shape[:2]
+            query, key = scatter_rows(self.query(rows), living, lead), scatter_rows(self.key(rows), living, lead)
+            value = scatter_rows(self.value(rows), living, lead)
+        scores = query @ key.transpose(1, 2) * self.scale  # (B, N_recv, N_send)
         mask = _no_self(senders.unsqueeze(1).expand_as(scores))
         weights = _masked_softmax(scores, mask)
         heard = mask.any(-1, keepdim=True) & receivers.unsqueeze(-1)
-        return self.out(weights @ self.value(hidden)) * heard
+        if living is None:
+            return self.out(weights @ value) * heard
+        return self.out(rows_of(weights @ value, living)) * rows_of(heard, living)
 
 
 class MeanComm(nn.Module):
@@ -66,12 +93,16 @@ class MeanComm(nn.Module):
         super().__init__()
         self.out = nn.Linear(hidden_size, hidden_size)
 
-    def forward(self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor) -> th.Tensor:
+    def forward(
+        self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor | None = None
+    ) -> th.Tensor:
         mask = _no_self(senders.unsqueeze(1).expand(-1, senders.shape[1], -1)).float()
         count = mask.sum(-1, keepdim=True)
         mean = (mask @ hidden) / count.clamp(min=1.0)
         heard = (count > 0) & receivers.unsqueeze(-1)
-        return self.out(mean) * heard
+        if living is None:
+            return self.out(mean) * heard
+        return self.out(rows_of(mean, living)) * rows_of(heard, living)
 
 
 class GraphAttention(nn.Module):
@@ -89,9 +120,11 @@ class GraphAttention(nn.Module):
         nn.init.xavier_uniform_(self.att_recv)
         nn.init.xavier_uniform_(self.att_send)
 
-    def forward(self, x: th.Tensor, adjacency: th.Tensor) -> th.Tensor:
+    def forward(self, x: th.Tensor, adjacency: th.Tensor, living: th.Tensor | None = None) -> th.Tensor:
+        """:param living: agents in play; the others' ``x`` is zero, and so their projection (no bias)"""
         B, N, _ = x.shape
-        h = self.proj(x).view(B, N, self.n_heads, self.out_size).transpose(1, 2)  # (B, heads, N, out)
+        projected = self.proj(x) if living is None else scatter_rows(self.proj(rows_of(x, living)), living, (B, N))
+        h = projected.view(B, N, self.n_heads, self.out_size).transpose(1, 2)  # (B, heads, N, out)
         logits = (h * self.att_recv[:, None]).sum(-1, keepdim=True) + (h * self.att_send[:, None]).sum(-1).unsqueeze(-2)
         logits = F.leaky_relu(logits, 0.2)  # (B, heads, N_recv, N_send)
         adjacency = adjacency.unsqueeze(1)
@@ -132,22 +165,50 @@ class MAGICComm(nn.Module):
         uniform = th.rand(self.noise_shape(n_envs, n_agents), device=device).clamp(1e-10, 1.0 - 1e-10)
         return -th.log(-th.log(uniform))
 
-    def adjacency(self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, noise: th.Tensor) -> th.Tensor:
+    def edge_logits(self, hidden: th.Tensor, mask: th.Tensor, living: th.Tensor | None = None) -> th.Tensor:
+        """``(B, N, N, 2)`` edge logits of every (receiver, sender) pair; with ``living``, of the pairs in ``mask``
+        only (the others are masked out of the graph, and are left 0).
+
+        The scheduler's first layer on ``[h_i ; h_j]`` is ``W_recv h_i + W_send h_j + b``: with ``living`` it is
+        computed per agent and summed per pair, N times fewer products than on the concatenated pairs.
+        """
         B, N, H = hidden.shape
-        pairs = th.cat([hidden.unsqueeze(2).expand(B, N, N, H), hidden.unsqueeze(1).expand(B, N, N, H)], dim=-1)
-        logits = self.edge(self.scheduler(pairs))
+        if living is None:
+            pairs = th.cat([hidden.unsqueeze(2).expand(B, N, N, H), hidden.unsqueeze(1).expand(B, N, N, H)], dim=-1)
+            return self.edge(self.scheduler(pairs))
+        first = cast(nn.Linear, self.scheduler[0])
+        rows = rows_of(hidden, living)
+        slot = th.full((B * N,), -1, dtype=th.long, device=hidden.device)
+        slot[living] = th.arange(len(living), device=hidden.device)  # flat agent -> its row
+        pair = mask.reshape(-1).nonzero().squeeze(1)  # flat (b, i, j)
+        game, recv, send = pair // (N * N), pair // N % N, pair % N
+        as_recv = F.linear(rows, first.weight[:, :H], first.bias)
+        as_send = F.linear(rows, first.weight[:, H:])
+        x = as_recv[slot[game * N + recv]] + as_send[slot[game * N + send]]
+        logits = self.edge(self.scheduler[1:](x))
+        return logits.new_zeros(B * N * N, 2).index_copy(0, pair, logits).view(B, N, N, 2)
+
+    def adjacency(
+        self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, noise: th.Tensor, living: th.Tensor | None = None
+    ) -> th.Tensor:
+        N = hidden.shape[1]
+        mask = receivers.unsqueeze(-1) & senders.unsqueeze(1)
+        logits = self.edge_logits(hidden, mask, living)
         soft = th.softmax(logits + noise, dim=-1)[..., 1]
         hard = (soft > 0.5).float()
         adjacency = hard + soft - soft.detach()  # straight-through
-        mask = (receivers.unsqueeze(-1) & senders.unsqueeze(1)).float()
-        adjacency = adjacency * mask
+        adjacency = adjacency * mask.float()
         if self.self_loops:
             eye = th.eye(N, device=hidden.device)
             adjacency = adjacency * (1 - eye) + eye * receivers.unsqueeze(-1).float()
         return adjacency
 
-    def forward(self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, noise: th.Tensor) -> th.Tensor:
+    def forward(
+        self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, noise: th.Tensor, living: th.Tensor | None = None
+    ) -> th.Tensor:
         hidden = hidden * senders.unsqueeze(-1)
-        adjacency = self.adjacency(hidden, senders, receivers, noise)
-        x = F.elu(self.round1(hidden, adjacency))
-        return self.round2(x, adjacency) * receivers.unsqueeze(-1)
+        adjacency = self.adjacency(hidden, senders, receivers, noise, living)
+        x = F.elu(self.round1(hidden, adjacency, living))
+        if living is None:
+            return self.round2(x, adjacency) * receivers.unsqueeze(-1)
+        return rows_of(self.round2(x, adjacency, living) * receivers.unsqueeze(-1), living)

@@ -12,6 +12,7 @@ training loss calls them: ``predict()`` and rollouts never do, and :meth:`strip_
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -23,7 +24,7 @@ from torch import nn
 from torch.distributions import Categorical
 
 from bepal_zoo.common.belief import GridDecoder, VectorDecoder
-from bepal_zoo.common.comm import COMM_TYPES, MAGICComm, MeanComm, TarMACComm
+from bepal_zoo.common.comm import COMM_TYPES, MAGICComm, MeanComm, TarMACComm, rows_of, scatter_rows
 from bepal_zoo.common.type_aliases import SequenceOutput, StepOutput, TeamState
 
 
@@ -42,6 +43,9 @@ class CommActorCriticPolicy(BasePolicy):
     :param optimizer_class: optimizer (Adam by default)
     :param optimizer_kwargs: its arguments
     """
+
+    #: run every agent slot through the networks, in play or not (the dense path; for tests and timings)
+    compute_absent_agents: bool = False
 
     def __init__(
         self,
@@ -124,31 +128,77 @@ class CommActorCriticPolicy(BasePolicy):
             return self.comm.sample_noise(n_envs, self.n_agents, self.device)
         return None
 
+    def living_index(self, alive: th.Tensor) -> th.Tensor | None:
+        """Flat indices of the agents in play (``alive`` of any shape), or None when all are (the dense path)."""
+        if self.compute_absent_agents or bool(alive.all()):
+            return None
+        return alive.reshape(-1).nonzero().squeeze(1)
+
     def core(
-        self, obs: th.Tensor, state: TeamState, alive: th.Tensor, noise: th.Tensor | None = None
+        self,
+        obs: th.Tensor,
+        state: TeamState,
+        alive: th.Tensor,
+        noise: th.Tensor | None = None,
+        living: th.Tensor | None = None,
     ) -> tuple[th.Tensor, TeamState]:
-        """One step of the team: belief features ``(B, N, F)`` and the new state (gate left unchanged)."""
+        """One step of the team: belief features and the new state (gate left unchanged).
+
+        Agents out of play have zero features and state. Given ``living`` (:meth:`living_index` of ``alive``),
+        every per-agent network runs on the agents in play only, and the features are their rows ``(M, F)``;
+        else all ``(B, N, F)``.
+        """
         B, N, _ = obs.shape
-        encoded = self.encoder(obs)
         hidden, cell = state.hidden, state.cell
         message = None
         if self.comm_type in ("tarmac", "ic3net", "commnet"):
             assert self.comm is not None
             senders = alive & (state.gate > 0.5) if self.gated else alive
-            encoded = encoded + self.comm(hidden, senders, alive)
-        hidden, cell = self.lstm(encoded.reshape(B * N, -1), (hidden.reshape(B * N, -1), cell.reshape(B * N, -1)))
-        live = alive.unsqueeze(-1).float()
-        hidden, cell = hidden.view(B, N, -1) * live, cell.view(B, N, -1) * live
-        features = hidden
+            message = self.comm(hidden, senders, alive, living)
+        if living is None:
+            encoded = self.encoder(obs)
+            if message is not None:
+                encoded = encoded + message
+            hidden, cell = self.lstm(encoded.reshape(B * N, -1), (hidden.reshape(B * N, -1), cell.reshape(B * N, -1)))
+            live = alive.unsqueeze(-1).float()
+            hidden, cell = hidden.view(B, N, -1) * live, cell.view(B, N, -1) * live
+            features = hidden
+        else:
+            encoded = self.encoder(rows_of(obs, living))
+            if message is not None:
+                encoded = encoded + message
+            features, cell_rows = self.lstm(encoded, (rows_of(hidden, living), rows_of(cell, living)))
+            hidden, cell = scatter_rows(features, living, (B, N)), scatter_rows(cell_rows, living, (B, N))
         if self.comm_type == "magic":
             assert isinstance(self.comm, MAGICComm) and noise is not None
-            message = self.comm(hidden, alive, alive, noise)
-            features = th.cat([hidden, message], dim=-1)
+            if living is None:
+                features = th.cat([hidden, self.comm(hidden, alive, alive, noise)], dim=-1)
+            else:
+                features = th.cat([features, self.comm(hidden, alive, alive, noise, living)], dim=-1)
         return features, TeamState(hidden, cell, state.gate)
 
     def heads(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor | None, th.Tensor]:
         gate_logits = self.gate_net(features) if self.gate_net is not None else None
         return self.action_net(features), gate_logits, self.value_net(features).squeeze(-1)
+
+    def team_heads(
+        self, features: th.Tensor, living: th.Tensor | None, lead: tuple[int, ...]
+    ) -> tuple[th.Tensor, th.Tensor | None, th.Tensor]:
+        """:meth:`heads` laid out as ``(*lead, ...)``: of the rows ``living`` of the features (given as rows), and
+        for every other agent the heads of zero features, as the dense path computes them."""
+        if living is None:
+            return self.heads(features)
+        outputs = self.heads(features)
+        at_zero = self.heads(features.new_zeros(1, features.shape[-1]))
+        n_rows = math.prod(lead)
+        dense = []
+        for rows, zero in zip(outputs, at_zero, strict=True):
+            if rows is None or zero is None:
+                dense.append(None)
+                continue
+            filled = zero.expand(n_rows, *zero.shape[1:]).index_copy(0, living, rows)
+            dense.append(filled.view(*lead, *zero.shape[1:]))
+        return dense[0], dense[1], dense[2]  # type: ignore[return-value]
 
     # ------------------------------------------------------------------------------------------ acting
     @th.no_grad()
@@ -168,8 +218,9 @@ class CommActorCriticPolicy(BasePolicy):
         """
         state = self.reset_state(state, starts)
         noise = self.sample_noise(obs.shape[0])
-        features, state = self.core(obs, state, alive, noise)
-        logits, gate_logits, values = self.heads(features)
+        living = self.living_index(alive)
+        features, state = self.core(obs, state, alive, noise, living)
+        logits, gate_logits, values = self.team_heads(features, living, alive.shape)
         dist = Categorical(logits=logits, validate_args=False)
         actions = logits.argmax(-1) if deterministic else dist.sample()
         if forced is not None:
@@ -187,8 +238,9 @@ class CommActorCriticPolicy(BasePolicy):
     @th.no_grad()
     def value_of(self, obs: th.Tensor, state: TeamState, alive: th.Tensor) -> th.Tensor:
         """Values ``(B, N)`` of the observations reached from ``state`` (to bootstrap time limits)."""
-        features, _ = self.core(obs, state, alive, self.sample_noise(obs.shape[0]))
-        return self.heads(features)[2]
+        living = self.living_index(alive)
+        features, _ = self.core(obs, state, alive, self.sample_noise(obs.shape[0]), living)
+        return self.team_heads(features, living, alive.shape)[2]
 
     def evaluate_sequence(
         self,
@@ -210,18 +262,21 @@ class CommActorCriticPolicy(BasePolicy):
         :param decode: also run the belief decoders (vector on every step, grid on ``grid_steps``)
         """
         T = obs.shape[0]
+        # sparse when some agent is ever out of play: the features are then the rows of the agent-steps in play
+        living = self.living_index(alive)
         state = init_state
         features, cells = [], []
         for t in range(T):
             state = self.reset_state(state, starts[t])
-            feat, state = self.core(obs[t], state, alive[t], None if noise is None else noise[t])
+            step_living = None if living is None else alive[t].reshape(-1).nonzero().squeeze(1)
+            feat, state = self.core(obs[t], state, alive[t], None if noise is None else noise[t], step_living)
             features.append(feat)
             cells.append(state.cell)
             state = TeamState(state.hidden, state.cell, gates[t].float())
             if (t + 1) % bptt_len == 0:
                 state = TeamState(state.hidden.detach(), state.cell.detach(), state.gate)
-        feats = th.stack(features)
-        logits, gate_logits, values = self.heads(feats)
+        feats = th.stack(features) if living is None else th.cat(features)  # (T, B, N, F) or (M, F), t-major
+        logits, gate_logits, values = self.team_heads(feats, living, alive.shape)
         action_log_probs = th.log_softmax(logits, dim=-1)
         dist = Categorical(logits=logits, validate_args=False)
         log_probs, entropy = dist.log_prob(actions), dist.entropy()
@@ -234,8 +289,9 @@ class CommActorCriticPolicy(BasePolicy):
             vector = self.vector_decoder(feats)
         if decode and self.grid_decoder is not None and grid_steps is not None and grid_steps.any():
             steps = np.flatnonzero(grid_steps)
-            grid = self.grid_decoder(th.cat([feats[steps], th.stack(cells)[steps]], dim=-1))
-        return SequenceOutput(values, log_probs, entropy, action_log_probs, vector, grid)
+            dense = feats if living is None else scatter_rows(feats, living, alive.shape)
+            grid = self.grid_decoder(th.cat([dense[steps], th.stack(cells)[steps]], dim=-1))
+        return SequenceOutput(values, log_probs, entropy, action_log_probs, vector, grid, living)
 
     # ------------------------------------------------------------------------------------------ SB3 API
     def _predict(self, observation: Any, deterministic: bool = False) -> th.Tensor:

@@ -29,5 +29,8 @@ class SequenceOutput(NamedTuple):
     log_probs: th.Tensor  # (T, B, N) joint log-prob of action and gate
     entropy: th.Tensor  # (T, B, N)
     action_log_probs: th.Tensor  # (T, B, N, A), for imitation
-    vector: th.Tensor | None  # (T, B, N, E, F)
+    vector: th.Tensor | None  # (T, B, N, E, F), or (M, E, F) for the agent-steps in ``living``
     grid: th.Tensor | None  # (K, B, N, C, G, G) on the requested steps
+    # flat indices into (T, B, N) of the agent-steps in play that ``vector`` holds when some agents are out of
+    # play (decoding only those); None when ``vector`` is dense
+    living: th.Tensor | None = None
