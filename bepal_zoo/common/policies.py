@@ -141,12 +141,15 @@ class CommActorCriticPolicy(BasePolicy):
         alive: th.Tensor,
         noise: th.Tensor | None = None,
         living: th.Tensor | None = None,
+        encoded: th.Tensor | None = None,
     ) -> tuple[th.Tensor, TeamState]:
         """One step of the team: belief features and the new state (gate left unchanged).
 
         Agents out of play have zero features and state. Given ``living`` (:meth:`living_index` of ``alive``),
         every per-agent network runs on the agents in play only, and the features are their rows ``(M, F)``;
         else all ``(B, N, F)``.
+
+        :param encoded: with ``living``, the encoder's output on those rows, if already computed
         """
         B, N, _ = obs.shape
         hidden, cell = state.hidden, state.cell
@@ -164,7 +167,7 @@ class CommActorCriticPolicy(BasePolicy):
             hidden, cell = hidden.view(B, N, -1) * live, cell.view(B, N, -1) * live
             features = hidden
         else:
-            encoded = self.encoder(rows_of(obs, living))
+            encoded = self.encoder(rows_of(obs, living)) if encoded is None else encoded
             if message is not None:
                 encoded = encoded + message
             features, cell_rows = self.lstm(encoded, (rows_of(hidden, living), rows_of(cell, living)))
@@ -264,12 +267,19 @@ class CommActorCriticPolicy(BasePolicy):
         T = obs.shape[0]
         # sparse when some agent is ever out of play: the features are then the rows of the agent-steps in play
         living = self.living_index(alive)
+        steps_living: list[th.Tensor | None] = [None] * T
+        steps_encoded: list[th.Tensor | None] = [None] * T
+        if living is not None:  # the encoder is not recurrent: one pass over every agent-step in play
+            counts = alive.reshape(T, -1).sum(1).tolist()
+            steps_living = list((living % alive[0].numel()).split(counts))
+            steps_encoded = list(self.encoder(obs.reshape(-1, obs.shape[-1]).index_select(0, living)).split(counts))
         state = init_state
         features, cells = [], []
         for t in range(T):
             state = self.reset_state(state, starts[t])
-            step_living = None if living is None else alive[t].reshape(-1).nonzero().squeeze(1)
-            feat, state = self.core(obs[t], state, alive[t], None if noise is None else noise[t], step_living)
+            feat, state = self.core(
+                obs[t], state, alive[t], None if noise is None else noise[t], steps_living[t], steps_encoded[t]
+            )
             features.append(feat)
             cells.append(state.cell)
             state = TeamState(state.hidden, state.cell, gates[t].float())
