@@ -215,9 +215,6 @@ class ExperimentManager:
             callbacks.append(CurriculumCallback(schedule))  # type: ignore[arg-type]
         if not evaluation or not self.is_main:  # rank 0 alone checkpoints and evaluates
             return callbacks
-        if self.args.save_freq > 0 or self.run_dir:
-            self.checkpoint_callback = RunCheckpointCallback(self.args.save_freq, self.save_path, self.n_timesteps)
-            callbacks.append(self.checkpoint_callback)
         if self.args.eval_freq > 0:
             callbacks.append(
                 TeamEvalCallback(
@@ -233,6 +230,11 @@ class ExperimentManager:
                     else None,
                 )
             )
+        # after the evaluation: where both fall on one step, a checkpoint is only written once that step's
+        # evaluation is, so a run killed in between resumes from the checkpoint before and evaluates again
+        if self.args.save_freq > 0 or self.run_dir:
+            self.checkpoint_callback = RunCheckpointCallback(self.args.save_freq, self.save_path, self.n_timesteps)
+            callbacks.append(self.checkpoint_callback)
         return callbacks
 
     def save_config(self) -> None:
