@@ -212,3 +212,34 @@ def test_kill_9_at_random_moments_never_leaves_a_broken_file_under_a_final_name(
     assert files_under_final_names_load(folder) >= 2  # pp.zip, best_model.zip (and the checkpoints)
     steps = np.load(os.path.join(folder, "evaluations.npz"))["timesteps"]
     assert list(steps) == list(range(320, 3841, 320))  # one curve, every evaluation once, whatever the kills
+
+
+class Killed(BaseException):
+    """The process dying: nothing catches it, nothing after it runs."""
+
+
+def test_a_run_killed_while_it_evaluates_a_checkpoint_step_keeps_that_evaluation(tmp_path, monkeypatch):
+    """Evaluations and checkpoints fall on the same steps; a kill during the evaluation of one of them must not
+    leave a checkpoint of that step behind, or the resumed run would start after an evaluation it never wrote."""
+    from bepal_zoo.common.callbacks import TeamEvalCallback
+
+    folder = tmp_path / "run"
+    argv = [
+        "--algo", "tarmac", "--env", "pp", "--seed", "1", "-n", "1920", "--run-folder", str(folder), "--save-freq",
+        "640", "--eval-freq", "640", "--eval-episodes", "4", "--verbose", "0", "--num-threads", "1",
+        "--hyperparams", "n_envs:8", "batch_size:4",
+    ]  # fmt: skip
+    evaluate = TeamEvalCallback.evaluate
+
+    def killed_at_1280(self):
+        if self.num_timesteps >= 1280:
+            raise Killed
+        return evaluate(self)
+
+    monkeypatch.setattr(TeamEvalCallback, "evaluate", killed_at_1280)
+    with pytest.raises(Killed):
+        train_module.train(argv)
+    assert [step for step, _ in run_folder.checkpoints(str(folder))] == [640]  # not 1280: its evaluation is missing
+    monkeypatch.setattr(TeamEvalCallback, "evaluate", evaluate)
+    train_module.train(argv)
+    assert list(np.load(folder / "evaluations.npz")["timesteps"]) == [640, 1280, 1920]
