@@ -53,8 +53,12 @@ def test_no_module_outside_the_env_package_asks_for_an_env_class():
 
 
 def markdown_files() -> list[Path]:
-    skip = ("build", ".git", ".pytest_cache", "node_modules")
-    return sorted(p for p in ROOT.rglob("*.md") if not any(part in skip or part.endswith(".egg-info") for part in p.parts))
+    """The repository's own Markdown files (not those of build outputs, caches or an environment inside it)."""
+
+    def foreign(part: str) -> bool:
+        return part.startswith(".") or part in ("build", "dist", "node_modules", "site-packages") or part.endswith(".egg-info")
+
+    return sorted(p for p in ROOT.rglob("*.md") if not any(foreign(part) for part in p.relative_to(ROOT).parts[:-1]))
 
 
 LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
