@@ -32,10 +32,12 @@ def rows_of(x: th.Tensor, living: th.Tensor) -> th.Tensor:
     return x.reshape(-1, x.shape[-1]).index_select(0, living)  # index_select: its backward is a fast index_add
 
 
-def scatter_rows(rows: th.Tensor, living: th.Tensor, lead: tuple[int, ...]) -> th.Tensor:
-    """``(*lead, F)`` zeros with ``rows`` ``(M, F)`` at the flat indices ``living`` (differentiable in ``rows``)."""
-    n_rows = math.prod(lead)
-    return rows.new_zeros(n_rows, rows.shape[-1]).index_copy(0, living, rows).view(*lead, rows.shape[-1])
+def scatter_rows(rows: th.Tensor, living: th.Tensor, lead: tuple[int, ...], fill: th.Tensor | None = None) -> th.Tensor:
+    """``(*lead, ...)`` with ``rows`` ``(M, ...)`` at the flat indices ``living`` and ``fill`` (one row ``(1, ...)``,
+    zeros by default) everywhere else; differentiable in ``rows`` and ``fill``."""
+    n_rows, tail = math.prod(lead), rows.shape[1:]
+    base = rows.new_zeros(n_rows, *tail) if fill is None else fill.expand(n_rows, *tail)
+    return base.index_copy(0, living, rows).view(*lead, *tail)
 
 
 def _no_self(mask: th.Tensor) -> th.Tensor:
@@ -186,7 +188,7 @@ class MAGICComm(nn.Module):
         as_send = F.linear(rows, first.weight[:, H:])
         x = as_recv[slot[game * N + recv]] + as_send[slot[game * N + send]]
         logits = self.edge(self.scheduler[1:](x))
-        return logits.new_zeros(B * N * N, 2).index_copy(0, pair, logits).view(B, N, N, 2)
+        return scatter_rows(logits, pair, (B, N, N))
 
     def adjacency(
         self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, noise: th.Tensor, living: th.Tensor | None = None
@@ -211,4 +213,4 @@ class MAGICComm(nn.Module):
         x = F.elu(self.round1(hidden, adjacency, living))
         if living is None:
             return self.round2(x, adjacency) * receivers.unsqueeze(-1)
-        return rows_of(self.round2(x, adjacency, living) * receivers.unsqueeze(-1), living)
+        return rows_of(self.round2(x, adjacency, living), living) * rows_of(receivers.unsqueeze(-1), living)

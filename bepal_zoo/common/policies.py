@@ -12,7 +12,6 @@ training loss calls them: ``predict()`` and rollouts never do, and :meth:`strip_
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -191,17 +190,12 @@ class CommActorCriticPolicy(BasePolicy):
         for every other agent the heads of zero features, as the dense path computes them."""
         if living is None:
             return self.heads(features)
-        outputs = self.heads(features)
-        at_zero = self.heads(features.new_zeros(1, features.shape[-1]))
-        n_rows = math.prod(lead)
-        dense = []
-        for rows, zero in zip(outputs, at_zero, strict=True):
-            if rows is None or zero is None:
-                dense.append(None)
-                continue
-            filled = zero.expand(n_rows, *zero.shape[1:]).index_copy(0, living, rows)
-            dense.append(filled.view(*lead, *zero.shape[1:]))
-        return dense[0], dense[1], dense[2]  # type: ignore[return-value]
+        (logits, gate_logits, values), at_zero = self.heads(features), self.heads(features.new_zeros(1, features.shape[-1]))
+        return (
+            scatter_rows(logits, living, lead, at_zero[0]),
+            None if gate_logits is None else scatter_rows(gate_logits, living, lead, at_zero[1]),
+            scatter_rows(values, living, lead, at_zero[2]),
+        )
 
     # ------------------------------------------------------------------------------------------ acting
     @th.no_grad()
