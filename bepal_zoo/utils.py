@@ -337,11 +337,21 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags that pick a run's model and play it (shared by enjoy and the belief analyses)."""
     parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
     parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
+    add_model_arguments(parser)
+    add_play_arguments(parser)
+
+
+def add_model_arguments(parser: argparse.ArgumentParser, run_name: str = "<env>_<N>") -> None:
+    """The flags that pick the run folder and the model in it (:func:`find_run`, :func:`model_path`)."""
     parser.add_argument("-f", "--folder", default=DEFAULT_FOLDER, help="root of the run folders (bepal_zoo.train: logs)")
-    parser.add_argument("--exp-id", type=int, default=0, help="N of the run folder <env>_<N> (0: the latest)")
+    parser.add_argument("--exp-id", type=int, default=0, help=f"N of the run folder {run_name} (0: the latest)")
     which = parser.add_mutually_exclusive_group()
     which.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
     which.add_argument("--load-checkpoint", type=int, metavar="STEPS", help="load rl_model_<STEPS>_steps.zip")
+
+
+def add_play_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags of how a loaded model plays: seed, greedy or sampled actions, device and threads."""
     parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions")
     parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
     parser.add_argument("--device", default="cpu", help="torch device of the policy")

@@ -32,7 +32,7 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import SENSOR_FIELDS, check_obs, evaluate_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import DEFAULT_FOLDER, env_id, find_run, model_path, run_env_kwargs
+from bepal_zoo.utils import add_model_arguments, add_play_arguments, env_id, find_run, model_path, run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
 from bepal_zoo.utils import ALGOS, parse_key_values
 
@@ -47,17 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
     envs = ", ".join(list_envs())
     parser.add_argument("--eval-envs", nargs="+", required=True, type=env_id, metavar="ENV", help=f"a column each: {envs}")
     parser.add_argument("--eval-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="settings of every eval env")
-    parser.add_argument("-f", "--folder", default=DEFAULT_FOLDER, help="root of the run folders (bepal_zoo.train: logs)")
-    parser.add_argument("--exp-id", type=int, default=0, help="N of the run folder <train env>_<N> (0: the latest)")
-    which = parser.add_mutually_exclusive_group()
-    which.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
-    which.add_argument("--load-checkpoint", type=int, metavar="STEPS", help="load rl_model_<STEPS>_steps.zip")
+    add_model_arguments(parser, run_name="<train env>_<N>")
     parser.add_argument("--n-episodes", type=int, default=64, help="episodes per cell")
     parser.add_argument("--n-envs", type=int, default=64, help="games played at once")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions of every cell")
-    parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
-    parser.add_argument("--device", default="cpu", help="torch device of the policy")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads (0: their defaults)")
+    add_play_arguments(parser)  # the same --seed for every cell
     parser.add_argument("--digits", type=int, default=2, help="decimals in the Markdown table (the CSV has 6)")
     parser.add_argument("-o", "--output", default=None, help="write <stem>.md and <stem>.csv")
     return parser
