@@ -15,7 +15,9 @@ from gymnasium import spaces
 
 from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
-from bepal_zoo.common.belief import vector_belief_loss
+import torch.nn.functional as F
+
+from bepal_zoo.common.belief import VectorDecoder, rows_mse, vector_belief_loss
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.type_aliases import TeamState
 
@@ -46,8 +48,12 @@ def make_policy(kwargs: dict) -> CommActorCriticPolicy:
     )
 
 
-def traffic() -> tuple[th.Tensor, th.Tensor]:
-    """``alive`` and ``starts`` ``(T, B, N)``: cars entering and leaving inside BPTT windows, a game with no car."""
+def traffic(continuing: bool = False) -> tuple[th.Tensor, th.Tensor]:
+    """``alive`` and ``starts`` ``(T, B, N)``: cars entering and leaving inside BPTT windows, a game with no car.
+
+    :param continuing: the sequence starts mid-rollout: only game 3 begins an episode at the first step, the
+        cars already in play in the other games continue
+    """
     alive = th.zeros(T, B, N, dtype=th.bool)
     alive[2:9, 0, 0] = True  # enters at 2 (inside the first window), leaves after 8 (inside the third)
     alive[0:5, 0, 1] = True
@@ -57,13 +63,17 @@ def traffic() -> tuple[th.Tensor, th.Tensor]:
     alive[:, 3] = True  # a full game
     # game 2 never has a car
     starts = alive & ~th.cat([th.zeros(1, B, N, dtype=th.bool), alive[:-1]])
-    starts[0] = True
+    if continuing:
+        starts[0] = False
+        starts[0, 3] = True
+    else:
+        starts[0] = True
     return alive, starts
 
 
-def rollout_inputs(policy: CommActorCriticPolicy, seed: int = 1):
+def rollout_inputs(policy: CommActorCriticPolicy, seed: int = 1, continuing: bool = False):
     gen = th.Generator().manual_seed(seed)
-    alive, starts = traffic()
+    alive, starts = traffic(continuing)
     obs = th.randn(T, B, N, OBS, generator=gen) * alive.unsqueeze(-1)
     actions = th.randint(0, ACTIONS, (T, B, N), generator=gen)
     gates = th.randint(0, 2, (T, B, N), generator=gen) * alive
@@ -72,29 +82,38 @@ def rollout_inputs(policy: CommActorCriticPolicy, seed: int = 1):
     return obs, starts, alive, actions, gates, noise
 
 
-def run_sequence(policy: CommActorCriticPolicy, dense: bool):
+def stored_state() -> TeamState:
+    """A minibatch's initial state, as stored mid-rollout: cars already in play carry a state and a gate."""
+    gen = th.Generator().manual_seed(4)
+    return TeamState(th.randn(B, N, H, generator=gen), th.randn(B, N, H, generator=gen), th.randint(0, 2, (B, N), generator=gen).float())
+
+
+def run_sequence(policy: CommActorCriticPolicy, dense: bool, init_state: TeamState | None = None):
     CommActorCriticPolicy.compute_absent_agents = dense
     policy.zero_grad()
-    obs, starts, alive, actions, gates, noise = rollout_inputs(policy)
-    out = policy.evaluate_sequence(
-        obs, policy.initial_state(B), starts, alive, actions, gates, noise=noise, bptt_len=BPTT, decode=True
-    )
+    obs, starts, alive, actions, gates, noise = rollout_inputs(policy, continuing=init_state is not None)
+    init_state = policy.initial_state(B) if init_state is None else init_state
+    out = policy.evaluate_sequence(obs, init_state, starts, alive, actions, gates, noise=noise, bptt_len=BPTT, decode=True)
     targets = th.randn(T, B, *VECTOR, generator=th.Generator().manual_seed(2))
     mask = alive.float()
-    vector = vector_belief_loss(out.vector, targets, mask, out.living)
+    vector = vector_belief_loss(policy.vector_decoder, out.features, targets, mask, out.living)
     loss = (out.log_probs * mask).sum() + (out.values * mask).pow(2).sum() - (out.entropy * mask).sum() + vector
     loss.backward()
     grads = {name: p.grad.clone() for name, p in policy.named_parameters() if p.grad is not None}
     return out, vector, grads
 
 
+@pytest.mark.parametrize("init", ["zero", "stored"])
 @pytest.mark.parametrize("name", list(POLICIES))
-def test_updates_see_the_same_outputs_losses_and_gradients(name):
+def test_updates_see_the_same_outputs_losses_and_gradients(name, init):
     policy = make_policy(POLICIES[name])
-    dense, dense_vector, dense_grads = run_sequence(policy, dense=True)
-    sparse, sparse_vector, sparse_grads = run_sequence(policy, dense=False)
+    init_state = stored_state() if init == "stored" else None
+    dense, dense_vector, dense_grads = run_sequence(policy, dense=True, init_state=init_state)
+    sparse, sparse_vector, sparse_grads = run_sequence(policy, dense=False, init_state=init_state)
     assert dense.living is None and sparse.living is not None
     assert len(sparse.living) == int(traffic()[0].sum()) and sparse.vector.shape == (len(sparse.living), *VECTOR)
+    th.testing.assert_close(sparse.features, dense.features.reshape(-1, dense.features.shape[-1])[sparse.living])
+    th.testing.assert_close(sparse.cells, dense.cells.reshape(-1, H)[sparse.living], rtol=1e-5, atol=1e-5)
     for field in ("values", "log_probs", "entropy", "action_log_probs"):  # every slot, in play or not
         th.testing.assert_close(getattr(sparse, field), getattr(dense, field), rtol=1e-5, atol=1e-5)
     th.testing.assert_close(sparse.vector, dense.vector.reshape(-1, *VECTOR)[sparse.living], rtol=1e-5, atol=1e-5)
@@ -189,3 +208,28 @@ def test_sparse_state_scatter_keeps_absent_agents_at_zero():
     _, new = policy.core(th.randn(B, N, OBS), state, alive, living=policy.living_index(alive))
     assert th.equal(new.hidden[~alive], th.zeros(int((~alive).sum()), H))
     assert th.equal(new.cell[~alive], th.zeros(int((~alive).sum()), H))
+
+
+def test_the_rows_loss_is_the_mse_of_the_decoded_rows_without_decoding_them():
+    """``rows_mse`` never builds the (M, E, F) predictions, yet gives their MSE against each viewer's game-step
+    target, and the same gradients, including game-steps with one viewer and game-steps with none."""
+    th.manual_seed(0)
+    decoder = VectorDecoder(12, 10, 6, 5)
+    game_steps = th.tensor([0, 0, 0, 2, 3, 3, 7, 7, 7, 7])  # viewers of 4 of the 8 game-steps
+    features = th.randn(len(game_steps), 12, requires_grad=True)
+    targets = th.rand(8, 6, 5)
+    losses, grads = [], []
+    for fast in (True, False):
+        decoder.zero_grad()
+        features.grad = None
+        if fast:
+            loss = rows_mse(decoder, features, targets, game_steps)
+        else:
+            loss = F.mse_loss(decoder(features), targets[game_steps])
+        loss.backward()
+        losses.append(loss)
+        grads.append([features.grad.clone()] + [p.grad.clone() for p in decoder.parameters()])
+    th.testing.assert_close(losses[0], losses[1], rtol=1e-5, atol=1e-6)
+    for fast_grad, slow_grad in zip(*grads, strict=True):
+        th.testing.assert_close(fast_grad, slow_grad, rtol=1e-4, atol=1e-6)
+    assert rows_mse(decoder, features[:0], targets, game_steps[:0]).item() == 0.0

@@ -377,8 +377,6 @@ class BEPAL(OnPolicyAlgorithm):
                     data.gates,
                     noise=data.noise,
                     bptt_len=self.bptt_len,
-                    decode=decode,
-                    grid_steps=buffer.grid_steps,
                 )
                 mask = data.alive.float()
                 n_valid = mask.sum().clamp(min=1.0)
@@ -398,13 +396,17 @@ class BEPAL(OnPolicyAlgorithm):
                 value_loss = ((data.returns - out.values).pow(2) * mask).sum() / n_valid
                 entropy = (out.entropy * mask).sum() / n_valid
                 loss = policy_loss + self.vf_coef * value_loss - self.ent_coef * entropy
-                if out.vector is not None and data.vector_targets is not None:
-                    vector_loss = vector_belief_loss(out.vector, data.vector_targets, mask, out.living)
+                decoder = self.policy.vector_decoder
+                if decode and decoder is not None and data.vector_targets is not None:
+                    vector_loss = vector_belief_loss(decoder, out.features, data.vector_targets, mask, out.living)
                     loss = loss + self.aux_coef * self.vector_coef * vector_loss
                     log("vector_loss", vector_loss)
-                if out.grid is not None and data.grid_targets is not None:
+                grid = None
+                if decode and data.grid_targets is not None:
+                    grid = self.policy.decode_grid(out.features, out.cells, buffer.grid_steps, out.living, data.alive.shape)
+                if grid is not None:
                     grid_mask = mask[th.as_tensor(np.flatnonzero(buffer.grid_steps))]
-                    grid_loss = masked_mse(out.grid, data.grid_targets, grid_mask)
+                    grid_loss = masked_mse(grid, data.grid_targets, grid_mask)
                     loss = loss + self.aux_coef * self.grid_coef * grid_loss
                     log("grid_loss", grid_loss)
                 if imitation_coef > 0 and data.teacher_actions is not None and data.teacher_mask is not None:

@@ -15,9 +15,10 @@ Losses are means over the valid elements, so coefficients mean the same for any 
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 import torch as th
-import torch.nn.functional as F
 from torch import nn
 
 VECTOR_TARGETS = ("entities", "cars", "state")
@@ -149,20 +150,51 @@ def masked_mse(prediction: th.Tensor, target: th.Tensor, mask: th.Tensor) -> th.
 
 
 def vector_belief_loss(
-    prediction: th.Tensor, targets: th.Tensor, mask: th.Tensor, living: th.Tensor | None = None
+    decoder: VectorDecoder, features: th.Tensor, targets: th.Tensor, mask: th.Tensor, living: th.Tensor | None = None
 ) -> th.Tensor:
     """The vector belief loss: :func:`masked_mse` of every viewer's prediction against the shared targets.
 
-    :param prediction: ``(T, B, N, E, F)``, or ``(M, E, F)`` for the agent-steps ``living`` (flat indices into
-        ``(T, B, N)``, all in ``mask``) when only the agents in play were decoded
+    :param decoder: the policy's vector decoder
+    :param features: belief features ``(T, B, N, F)``, or ``(M, F)`` for the agent-steps ``living`` (flat indices
+        into ``(T, B, N)``, step-major, all in ``mask``) when only the agents in play were computed
     :param targets: ``(T, B, E, F)``, shared by the N viewers
     :param mask: ``(T, B, N)`` agents in play
     """
     if living is None:
-        return masked_mse(prediction, targets.unsqueeze(2), mask)
-    if len(living) == 0:
-        return prediction.sum() * 0.0
-    game_steps = targets.reshape(-1, *targets.shape[2:])
-    viewed = game_steps.index_select(0, living // mask.shape[-1])  # the targets of each viewer's game-step
-    # every viewer has as many elements, so the mean over all is the mean over viewers of their means
-    return F.mse_loss(prediction, viewed)
+        return masked_mse(decoder(features), targets.unsqueeze(2), mask)
+    return rows_mse(decoder, features, targets.reshape(-1, *targets.shape[2:]), living // mask.shape[-1])
+
+
+def rows_mse(decoder: VectorDecoder, features: th.Tensor, targets: th.Tensor, game_steps: th.Tensor) -> th.Tensor:
+    """``F.mse_loss(decoder(features), targets[game_steps])`` without building either ``(M, E, F)`` tensor.
+
+    Viewers of one game-step share its target ``y_g``, and the output layer is linear (``p = W z + b`` on the
+    hidden layer ``z``), so the summed squared error is
+
+        sum_r |W z_r + b - y_g(r)|^2 = <Z^T Z, W^T W> + 2 (sum_r z_r) . W^T b + M |b|^2
+                                       - 2 sum_g (W S_g + n_g b) . y_g + sum_g n_g |y_g|^2
+
+    with ``S_g`` the sum of ``z`` over the ``n_g`` viewers of game-step ``g``: the output layer runs on the
+    game-steps instead of the viewers, and the loss and its gradients are exact (to float rounding).
+
+    :param features: ``(M, F)`` the viewers' belief features
+    :param targets: ``(G, E, F)`` every game-step's target
+    :param game_steps: ``(M,)`` each viewer's game-step, non-decreasing
+    """
+    if len(game_steps) == 0:
+        return features.sum() * 0.0
+    hidden = decoder.net[1](decoder.net[0](features))  # z: (M, D)
+    out = cast(nn.Linear, decoder.net[2])
+    weight, bias = out.weight, out.bias  # (EF, D), (EF,)
+    steps, which, n_viewers = th.unique_consecutive(game_steps, return_inverse=True, return_counts=True)
+    summed = hidden.new_zeros(len(steps), hidden.shape[1]).index_add(0, which, hidden)  # S_g
+    shared = targets.reshape(targets.shape[0], -1).index_select(0, steps)  # y_g: (G, EF)
+    n = n_viewers.to(hidden.dtype)
+    squared = (
+        ((hidden.T @ hidden) * (weight.T @ weight)).sum()
+        + 2.0 * hidden.sum(0) @ (weight.T @ bias)
+        + len(game_steps) * bias @ bias
+        - 2.0 * ((summed @ weight.T + n[:, None] * bias) * shared).sum()
+        + (n * shared.pow(2).sum(1)).sum()
+    )
+    return squared / (len(game_steps) * weight.shape[0])

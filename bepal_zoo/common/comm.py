@@ -7,11 +7,14 @@ whose message may be heard (alive and, with a gate, talking); ``receivers`` mark
 Given ``living`` (the flat indices into ``B x N`` of the agents in play, a superset of the senders and the
 receivers), a block runs its per-agent layers on those agents only and returns their messages as rows
 ``(M, H)``: the same messages (to float rounding) at a fraction of the cost when most slots are empty.
+Over a whole stored sequence, :meth:`sequence_messages` gives one step's messages from the rows of the
+agents in play (``RowMessages``), with every mask computed once for all steps.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import cast
 
 import torch as th
@@ -41,9 +44,33 @@ def scatter_rows(rows: th.Tensor, living: th.Tensor, lead: tuple[int, ...], fill
 
 
 def _no_self(mask: th.Tensor) -> th.Tensor:
-    """``(B, N, N)`` sender mask without the diagonal."""
+    """``(..., N, N)`` sender mask without the diagonal."""
     eye = th.eye(mask.shape[-1], dtype=th.bool, device=mask.device)
     return mask & ~eye
+
+
+#: ``message(t, hidden_rows)``: the messages ``(M_t, H)`` that step ``t``'s agents in play hear, given their
+#: hidden states as rows ``(M_t, H)`` (in the order of the step's flat indices into ``B x N``)
+RowMessages = Callable[[int, th.Tensor], th.Tensor]
+
+
+def _heard_rows(heard: th.Tensor, living: th.Tensor, counts: list[int], dtype: th.dtype) -> tuple[th.Tensor, ...]:
+    """``heard`` ``(T, B, N)`` as one ``(M_t, 1)`` column per step, for the rows in play (``living``: flat
+    indices into ``T x B x N``, step-major, ``counts`` per step)."""
+    return heard.reshape(-1).index_select(0, living).unsqueeze(1).to(dtype).split(counts)
+
+
+def dense_sequence_messages(
+    block: nn.Module, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]
+) -> RowMessages:
+    """:data:`RowMessages` of any block from its one-step ``forward``: the rows are laid out as ``(B, N, H)``."""
+    T, B, N = senders.shape
+    step_living = (living % (B * N)).split(counts)
+
+    def message(t: int, rows: th.Tensor) -> th.Tensor:
+        return block(scatter_rows(rows, step_living[t], (B, N)), senders[t], receivers[t], step_living[t])
+
+    return message
 
 
 class TarMACComm(nn.Module):
@@ -87,6 +114,33 @@ class TarMACComm(nn.Module):
             return self.out(weights @ value) * heard
         return self.out(rows_of(weights @ value, living)) * rows_of(heard, living)
 
+    def sequence_messages(
+        self, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]
+    ) -> RowMessages:
+        """:data:`RowMessages` over a stored sequence (``senders``, ``receivers`` ``(T, B, N)``; ``living`` flat
+        indices into ``T x B x N`` of the agents in play, ``counts`` per step). Per step: one product for query,
+        key and value of the rows, the attention of the step's games, the output of the rows; the masks are
+        computed once for all steps."""
+        if self.authors_masking:  # every slot takes weight: the dense step
+            return dense_sequence_messages(self, senders, receivers, living, counts)
+        T, B, N = senders.shape
+        step_living = (living % (B * N)).split(counts)
+        blocked = ~_no_self(senders.unsqueeze(-2).expand(T, B, N, N))  # (T, B, N_recv, N_send)
+        heard = _heard_rows(~blocked.all(-1) & receivers, living, counts, self.out.weight.dtype)
+        # the scale is folded into the query; the three projections are one product
+        weight = th.cat([self.query.weight * self.scale, self.key.weight, self.value.weight])
+        bias = th.cat([self.query.bias * self.scale, self.key.bias, self.value.bias])
+        K = self.query.out_features
+
+        def message(t: int, rows: th.Tensor) -> th.Tensor:
+            projected = scatter_rows(F.linear(rows, weight, bias), step_living[t], (B, N))
+            query, key, value = projected[..., :K], projected[..., K : 2 * K], projected[..., 2 * K :]
+            # a receiver no one may talk to gets uniform weights here, and 0 from ``heard``
+            weights = th.softmax((query @ key.transpose(1, 2)).masked_fill(blocked[t], -1e9), dim=-1)
+            return self.out(rows_of(weights @ value, step_living[t])) * heard[t]
+
+        return message
+
 
 class MeanComm(nn.Module):
     """IC3Net/CommNet: the mean of the allowed teammates' hidden states, then a linear map."""
@@ -105,6 +159,24 @@ class MeanComm(nn.Module):
         if living is None:
             return self.out(mean) * heard
         return self.out(rows_of(mean, living)) * rows_of(heard, living)
+
+    def sequence_messages(
+        self, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]
+    ) -> RowMessages:
+        """:data:`RowMessages` over a stored sequence (see :meth:`TarMACComm.sequence_messages`): the averaging
+        weights of every step are computed once."""
+        T, B, N = senders.shape
+        step_living = (living % (B * N)).split(counts)
+        mask = _no_self(senders.unsqueeze(-2).expand(T, B, N, N)).to(self.out.weight.dtype)
+        count = mask.sum(-1, keepdim=True)
+        share = mask / count.clamp(min=1.0)
+        heard = _heard_rows((count.squeeze(-1) > 0) & receivers, living, counts, self.out.weight.dtype)
+
+        def message(t: int, rows: th.Tensor) -> th.Tensor:
+            mean = share[t] @ scatter_rows(rows, step_living[t], (B, N))
+            return self.out(rows_of(mean, step_living[t])) * heard[t]
+
+        return message
 
 
 class GraphAttention(nn.Module):

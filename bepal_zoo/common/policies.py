@@ -258,28 +258,12 @@ class CommActorCriticPolicy(BasePolicy):
         :param noise: MAGIC's stored Gumbel noise ``(T, B, N, N, 2)``, so updates see the rollout's graphs
         :param decode: also run the belief decoders (vector on every step, grid on ``grid_steps``)
         """
-        T = obs.shape[0]
         # sparse when some agent is ever out of play: the features are then the rows of the agent-steps in play
         living = self.living_index(alive)
-        steps_living: list[th.Tensor | None] = [None] * T
-        steps_encoded: list[th.Tensor | None] = [None] * T
-        if living is not None:  # the encoder is not recurrent: one pass over every agent-step in play
-            counts = alive.reshape(T, -1).sum(1).tolist()
-            steps_living = list((living % alive[0].numel()).split(counts))
-            steps_encoded = list(self.encoder(obs.reshape(-1, obs.shape[-1]).index_select(0, living)).split(counts))
-        state = init_state
-        features, cells = [], []
-        for t in range(T):
-            state = self.reset_state(state, starts[t])
-            feat, state = self.core(
-                obs[t], state, alive[t], None if noise is None else noise[t], steps_living[t], steps_encoded[t]
-            )
-            features.append(feat)
-            cells.append(state.cell)
-            state = TeamState(state.hidden, state.cell, gates[t].float())
-            if (t + 1) % bptt_len == 0:
-                state = TeamState(state.hidden.detach(), state.cell.detach(), state.gate)
-        feats = th.stack(features) if living is None else th.cat(features)  # (T, B, N, F) or (M, F), t-major
+        if living is None:
+            feats, cells = self._dense_sequence(obs, init_state, starts, alive, gates, noise, bptt_len)
+        else:
+            feats, cells = self._sparse_sequence(obs, init_state, starts, alive, gates, noise, bptt_len, living)
         logits, gate_logits, values = self.team_heads(feats, living, alive.shape)
         action_log_probs = th.log_softmax(logits, dim=-1)
         dist = Categorical(logits=logits, validate_args=False)
@@ -291,11 +275,113 @@ class CommActorCriticPolicy(BasePolicy):
         vector = grid = None
         if decode and self.vector_decoder is not None:
             vector = self.vector_decoder(feats)
-        if decode and self.grid_decoder is not None and grid_steps is not None and grid_steps.any():
-            steps = np.flatnonzero(grid_steps)
-            dense = feats if living is None else scatter_rows(feats, living, alive.shape)
-            grid = self.grid_decoder(th.cat([dense[steps], th.stack(cells)[steps]], dim=-1))
-        return SequenceOutput(values, log_probs, entropy, action_log_probs, vector, grid, living)
+        if decode:
+            grid = self.decode_grid(feats, cells, grid_steps, living, alive.shape)
+        return SequenceOutput(values, log_probs, entropy, action_log_probs, vector, grid, living, feats, cells)
+
+    def decode_grid(
+        self,
+        features: th.Tensor,
+        cells: th.Tensor,
+        grid_steps: np.ndarray | None,
+        living: th.Tensor | None = None,
+        lead: tuple[int, ...] | None = None,
+    ) -> th.Tensor | None:
+        """The grid decoder on the steps ``grid_steps`` of a sequence's features and cells ``(T, B, N, ...)``
+        (or their rows ``living`` of ``lead`` = ``(T, B, N)``): ``(K, B, N, C, G, G)``; None without a grid decoder
+        or steps."""
+        if self.grid_decoder is None or grid_steps is None or not grid_steps.any():
+            return None
+        if living is not None:
+            assert lead is not None
+            features, cells = scatter_rows(features, living, lead), scatter_rows(cells, living, lead)
+        steps = np.flatnonzero(grid_steps)
+        return self.grid_decoder(th.cat([features[steps], cells[steps]], dim=-1))
+
+    def _dense_sequence(
+        self,
+        obs: th.Tensor,
+        init_state: TeamState,
+        starts: th.Tensor,
+        alive: th.Tensor,
+        gates: th.Tensor,
+        noise: th.Tensor | None,
+        bptt_len: int,
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """The recurrence of :meth:`evaluate_sequence` on every agent slot: features and cells ``(T, B, N, ...)``."""
+        state = init_state
+        features, cells = [], []
+        for t in range(obs.shape[0]):
+            state = self.reset_state(state, starts[t])
+            feat, state = self.core(obs[t], state, alive[t], None if noise is None else noise[t])
+            features.append(feat)
+            cells.append(state.cell)
+            state = TeamState(state.hidden, state.cell, gates[t].float())
+            if (t + 1) % bptt_len == 0:
+                state = TeamState(state.hidden.detach(), state.cell.detach(), state.gate)
+        return th.stack(features), th.stack(cells)
+
+    def _sparse_sequence(
+        self,
+        obs: th.Tensor,
+        init_state: TeamState,
+        starts: th.Tensor,
+        alive: th.Tensor,
+        gates: th.Tensor,
+        noise: th.Tensor | None,
+        bptt_len: int,
+        living: th.Tensor,
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """The recurrence of :meth:`evaluate_sequence` on the agent-steps in play only (``living``: their flat
+        indices into ``T x B x N``): features and cells as rows ``(M, ...)``, step-major.
+
+        The state stays in rows from step to step: an agent's row at step t is gathered from its row at t-1 (at
+        t = 0 from the initial state), or is zero for an agent that starts (a new episode or a new car). Those
+        indices, the encoder (not recurrent), the gates' senders and the communication masks are computed once
+        for all steps, so each step runs only the recurrent part, on the rows.
+        """
+        T, B, N = alive.shape
+        BN, H = B * N, self.hidden_size
+        in_play = alive.reshape(T, BN)
+        counts_t = in_play.sum(1)
+        counts = counts_t.tolist()
+        step_living = (living % BN).split(counts)
+        encoded = self.encoder(obs.reshape(-1, obs.shape[-1]).index_select(0, living)).split(counts)
+        # where each agent-step's previous state is: a row of step t-1 (of the initial state at t = 0), else the
+        # zero row appended after them
+        keep = ~starts.reshape(T, BN)
+        row = in_play.long().cumsum(1) - 1  # an agent's row among its step's rows
+        source = th.empty(T, BN, dtype=th.long, device=alive.device)
+        source[0] = th.where(keep[0], th.arange(BN, device=alive.device), BN)
+        source[1:] = th.where(in_play[:-1] & keep[1:], row[:-1], counts_t[:-1, None])
+        sources = source.reshape(-1).index_select(0, living).split(counts)
+        message_of = None
+        if self.comm_type in ("tarmac", "ic3net", "commnet"):
+            assert self.comm is not None
+            if self.gated:  # a sender talked at the step before, and did not start since
+                talked = th.cat([init_state.gate[None], gates[:-1].to(init_state.gate.dtype)]) > 0.5
+                senders = alive & talked & keep.view(T, B, N)
+            else:
+                senders = alive
+            message_of = self.comm.sequence_messages(senders, alive, living, counts)
+        zero = init_state.hidden.new_zeros(1, H)
+        hidden, cell = init_state.hidden.reshape(BN, H), init_state.cell.reshape(BN, H)
+        features, cells = [], []
+        for t in range(T):
+            hidden = th.cat([hidden, zero]).index_select(0, sources[t])
+            cell = th.cat([cell, zero]).index_select(0, sources[t])
+            x = encoded[t] if message_of is None else encoded[t] + message_of(t, hidden)
+            hidden, cell = self.lstm(x, (hidden, cell))
+            if self.comm_type == "magic":
+                assert isinstance(self.comm, MAGICComm) and noise is not None
+                dense = scatter_rows(hidden, step_living[t], (B, N))
+                features.append(th.cat([hidden, self.comm(dense, alive[t], alive[t], noise[t], step_living[t])], dim=-1))
+            else:
+                features.append(hidden)
+            cells.append(cell)
+            if (t + 1) % bptt_len == 0:
+                hidden, cell = hidden.detach(), cell.detach()
+        return th.cat(features), th.cat(cells)
 
     # ------------------------------------------------------------------------------------------ SB3 API
     def _predict(self, observation: Any, deterministic: bool = False) -> th.Tensor:

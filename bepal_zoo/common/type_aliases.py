@@ -31,6 +31,8 @@ class SequenceOutput(NamedTuple):
     action_log_probs: th.Tensor  # (T, B, N, A), for imitation
     vector: th.Tensor | None  # (T, B, N, E, F), or (M, E, F) for the agent-steps in ``living``
     grid: th.Tensor | None  # (K, B, N, C, G, G) on the requested steps
-    # flat indices into (T, B, N) of the agent-steps in play that ``vector`` holds when some agents are out of
-    # play (decoding only those); None when ``vector`` is dense
+    # flat indices into (T, B, N) of the agent-steps in play that ``vector``, ``features`` and ``cells`` hold
+    # when some agents are out of play (computing only those); None when they are dense
     living: th.Tensor | None = None
+    features: th.Tensor | None = None  # the belief features the decoders read: (T, B, N, F), or (M, F)
+    cells: th.Tensor | None = None  # the LSTM cells: (T, B, N, H), or (M, H)
