@@ -140,15 +140,12 @@ class CommActorCriticPolicy(BasePolicy):
         alive: th.Tensor,
         noise: th.Tensor | None = None,
         living: th.Tensor | None = None,
-        encoded: th.Tensor | None = None,
     ) -> tuple[th.Tensor, TeamState]:
         """One step of the team: belief features and the new state (gate left unchanged).
 
         Agents out of play have zero features and state. Given ``living`` (:meth:`living_index` of ``alive``),
         every per-agent network runs on the agents in play only, and the features are their rows ``(M, F)``;
         else all ``(B, N, F)``.
-
-        :param encoded: with ``living``, the encoder's output on those rows, if already computed
         """
         B, N, _ = obs.shape
         hidden, cell = state.hidden, state.cell
@@ -166,7 +163,7 @@ class CommActorCriticPolicy(BasePolicy):
             hidden, cell = hidden.view(B, N, -1) * live, cell.view(B, N, -1) * live
             features = hidden
         else:
-            encoded = self.encoder(rows_of(obs, living)) if encoded is None else encoded
+            encoded = self.encoder(rows_of(obs, living))
             if message is not None:
                 encoded = encoded + message
             features, cell_rows = self.lstm(encoded, (rows_of(hidden, living), rows_of(cell, living)))
