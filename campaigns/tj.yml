@@ -1,5 +1,6 @@
 # The Traffic Junction zoo (Table 1, TJ columns): the four Table 1 algorithms on tj-hard and tj-hard-add0.1,
-# 3 seeds each, at the YAML's 10M env-steps. The costliest column: run it once per-car compute lands.
+# 3 seeds each, at the YAML's 10M env-steps. The costliest column; the networks run on the cars in the system
+# only (docs/results/tj-sparse-speed/: 2.09x the PPO training speed of every car slot on tj-hard).
 # python -m bepal_zoo.campaign campaigns/tj.yml --jobs 2
 name: tj-zoo
 log_folder: ~/bepal-runs/tj-zoo
