@@ -307,14 +307,17 @@ class Tuner:
 
 
 def write_report(study: optuna.Study, path: str) -> None:
-    """Every trial: number, state, value, raw parameters, duration (no pandas needed)."""
+    """Every trial: number, state, value, raw parameters, duration, and the score of each of its evaluations
+    (``eval_<k>``: the k-th, what the pruner judged; blank after a pruned trial's last) (no pandas needed)."""
     names = sorted({name for trial in study.trials for name in trial.params})
+    steps = sorted({step for trial in study.trials for step in trial.intermediate_values})
     with open(path, "w", newline="") as file:
         writer = csv.writer(file)
-        writer.writerow(["number", "state", "value", *names, "duration_s"])
+        writer.writerow(["number", "state", "value", *names, "duration_s", *(f"eval_{step}" for step in steps)])
         for trial in study.trials:
             duration = trial.duration.total_seconds() if trial.duration else ""
-            writer.writerow([trial.number, trial.state.name, trial.value, *(trial.params.get(n, "") for n in names), duration])
+            scores = [trial.intermediate_values.get(step, "") for step in steps]
+            writer.writerow([trial.number, trial.state.name, trial.value, *(trial.params.get(n, "") for n in names), duration, *scores])
 
 
 def best_trial_yaml(env_id: str, trial: optuna.trial.FrozenTrial) -> str:

@@ -59,6 +59,8 @@ def test_study_in_sqlite_report_pictures_and_trial_retraining(tmp_path, capsys):
     assert len(study.trials) == 3 and study.direction == optuna.study.StudyDirection.MAXIMIZE  # TJ success
     report = open(tmp_path / "tarmac" / "report_tj-easy_s.csv").read().splitlines()
     assert report[0].startswith("number,state,value") and len(report) == 4
+    header, first = report[0].split(","), report[1].split(",")
+    assert [float(first[header.index(f"eval_{k}")]) for k in (1, 2)] == [study.trials[0].intermediate_values[k] for k in (1, 2)]
     assert os.path.getsize(tmp_path / "tarmac" / "s_history.png") > 1000
     best_block = yaml.safe_load(out[out.index("tj-easy:") :])
     assert set(best_block["tj-easy"]) >= {"learning_rate", "n_steps", "policy_kwargs"}
