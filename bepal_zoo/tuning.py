@@ -317,7 +317,9 @@ def write_report(study: optuna.Study, path: str) -> None:
         for trial in study.trials:
             duration = trial.duration.total_seconds() if trial.duration else ""
             scores = [trial.intermediate_values.get(step, "") for step in steps]
-            writer.writerow([trial.number, trial.state.name, trial.value, *(trial.params.get(n, "") for n in names), duration, *scores])
+            writer.writerow(
+                [trial.number, trial.state.name, trial.value, *(trial.params.get(n, "") for n in names), duration, *scores]
+            )
 
 
 def best_trial_yaml(env_id: str, trial: optuna.trial.FrozenTrial) -> str:

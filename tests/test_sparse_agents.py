@@ -85,7 +85,9 @@ def rollout_inputs(policy: CommActorCriticPolicy, seed: int = 1, continuing: boo
 def stored_state() -> TeamState:
     """A minibatch's initial state, as stored mid-rollout: cars already in play carry a state and a gate."""
     gen = th.Generator().manual_seed(4)
-    return TeamState(th.randn(B, N, H, generator=gen), th.randn(B, N, H, generator=gen), th.randint(0, 2, (B, N), generator=gen).float())
+    return TeamState(
+        th.randn(B, N, H, generator=gen), th.randn(B, N, H, generator=gen), th.randint(0, 2, (B, N), generator=gen).float()
+    )
 
 
 def run_sequence(policy: CommActorCriticPolicy, dense: bool, init_state: TeamState | None = None):
@@ -233,3 +235,24 @@ def test_the_rows_loss_is_the_mse_of_the_decoded_rows_without_decoding_them():
     for fast_grad, slow_grad in zip(*grads, strict=True):
         th.testing.assert_close(fast_grad, slow_grad, rtol=1e-4, atol=1e-6)
     assert rows_mse(decoder, features[:0], targets, game_steps[:0]).item() == 0.0
+
+
+def test_the_grid_decoder_reads_the_same_features_and_cells_on_both_paths():
+    th.manual_seed(0)
+    space = spaces.Box(-1, 1, (N, OBS))
+    policy = CommActorCriticPolicy(
+        space, spaces.MultiDiscrete([ACTIONS] * N), lambda _: 1e-3, hidden_size=H, grid_decoder=(2, 4)
+    )
+    obs, starts, alive, actions, gates, _ = rollout_inputs(policy)
+    grid_steps = np.zeros(T, dtype=bool)
+    grid_steps[[1, 5, 11]] = True
+    grids = []
+    for dense in (True, False):
+        CommActorCriticPolicy.compute_absent_agents = dense
+        out = policy.evaluate_sequence(
+            obs, policy.initial_state(B), starts, alive, actions, gates, bptt_len=BPTT, decode=True, grid_steps=grid_steps
+        )
+        assert (out.living is None) == dense
+        grids.append(out.grid)
+    assert grids[0].shape == (3, B, N, 2, 4, 4)
+    th.testing.assert_close(grids[1], grids[0], rtol=1e-5, atol=1e-6)

@@ -60,7 +60,9 @@ def test_study_in_sqlite_report_pictures_and_trial_retraining(tmp_path, capsys):
     report = open(tmp_path / "tarmac" / "report_tj-easy_s.csv").read().splitlines()
     assert report[0].startswith("number,state,value") and len(report) == 4
     header, first = report[0].split(","), report[1].split(",")
-    assert [float(first[header.index(f"eval_{k}")]) for k in (1, 2)] == [study.trials[0].intermediate_values[k] for k in (1, 2)]
+    assert [float(first[header.index(f"eval_{k}")]) for k in (1, 2)] == [
+        study.trials[0].intermediate_values[k] for k in (1, 2)
+    ]
     assert os.path.getsize(tmp_path / "tarmac" / "s_history.png") > 1000
     best_block = yaml.safe_load(out[out.index("tj-easy:") :])
     assert set(best_block["tj-easy"]) >= {"learning_rate", "n_steps", "policy_kwargs"}

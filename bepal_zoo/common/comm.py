@@ -64,7 +64,7 @@ def dense_sequence_messages(
     block: nn.Module, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]
 ) -> RowMessages:
     """:data:`RowMessages` of any block from its one-step ``forward``: the rows are laid out as ``(B, N, H)``."""
-    T, B, N = senders.shape
+    _, B, N = senders.shape
     step_living = (living % (B * N)).split(counts)
 
     def message(t: int, rows: th.Tensor) -> th.Tensor:
@@ -114,9 +114,7 @@ class TarMACComm(nn.Module):
             return self.out(weights @ value) * heard
         return self.out(rows_of(weights @ value, living)) * rows_of(heard, living)
 
-    def sequence_messages(
-        self, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]
-    ) -> RowMessages:
+    def sequence_messages(self, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]) -> RowMessages:
         """:data:`RowMessages` over a stored sequence (``senders``, ``receivers`` ``(T, B, N)``; ``living`` flat
         indices into ``T x B x N`` of the agents in play, ``counts`` per step). Per step: one product for query,
         key and value of the rows, the attention of the step's games, the output of the rows; the masks are
@@ -160,9 +158,7 @@ class MeanComm(nn.Module):
             return self.out(mean) * heard
         return self.out(rows_of(mean, living)) * rows_of(heard, living)
 
-    def sequence_messages(
-        self, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]
-    ) -> RowMessages:
+    def sequence_messages(self, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]) -> RowMessages:
         """:data:`RowMessages` over a stored sequence (see :meth:`TarMACComm.sequence_messages`): the averaging
         weights of every step are computed once."""
         T, B, N = senders.shape
