@@ -21,7 +21,8 @@ pp: &pp
   num_threads: 1
   policy_kwargs: {hidden_size: 64}
   # lambda, mu, nu: the best of a 13-trial Optuna study over the belief weights alone (500k env-steps,
-  # docs/results/pp-zoo/tuning/); pp-obstacles and pp-moving inherit them until their own studies run.
+  # docs/results/pp-zoo/tuning/). pp-obstacles and pp-moving inherit them: their own 12-trial studies
+  # (same folder) found no weights ahead of these beyond one seed's noise.
   # The former defaults (1.0, 1.0, 0.05: the authors' 20:1 vector-to-grid ratio on mean-reduced losses)
   # are trained beside them in campaigns/pp.yml (label bepal-defaults).
   aux_coef: 0.148
