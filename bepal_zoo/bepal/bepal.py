@@ -475,4 +475,6 @@ class BEPAL(OnPolicyAlgorithm):
 
         data, path = read_data(path)
         objects = {**safe_custom_objects(data, cls.policy_aliases), **(custom_objects or {})}
+        if "max_grad_norm" in kwargs and kwargs["max_grad_norm"] is None:  # as __init__ reads it: no clipping
+            kwargs["max_grad_norm"] = float("inf")  # (SB3 sets load's kwargs as attributes, past __init__)
         return super().load(path, env, device, objects, print_system_info, force_reset, **kwargs)

@@ -64,7 +64,7 @@ def dense_sequence_messages(
     block: nn.Module, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]
 ) -> RowMessages:
     """:data:`RowMessages` of any block from its one-step ``forward``: the rows are laid out as ``(B, N, H)``."""
-    _, B, N = senders.shape
+    T, B, N = senders.shape  # noqa: RUF059 (the learning-code fingerprint of running campaigns has this line)
     step_living = (living % (B * N)).split(counts)
 
     def message(t: int, rows: th.Tensor) -> th.Tensor:
