@@ -130,7 +130,8 @@ def test_a_run_without_gradient_clipping_continues_from_its_checkpoint(tmp_path)
     """``max_grad_norm: null`` (the paper protocol) is no clipping when a run is continued too: loading a
     checkpoint sets the settings past ``__init__``, which used to leave None for the clipping to choke on."""
     folder = tmp_path / "run"
-    argv = ["--algo", "tarmac", "--env", "pp", "--seed", "3", "--eval-freq", "640", "--save-freq", "640", "--run-folder", str(folder)]
+    argv = ["--algo", "tarmac", "--env", "pp", "--seed", "3", "--eval-freq", "640", "--save-freq", "640"]
+    argv += ["--run-folder", str(folder)]
     unclipped = ["--hyperparams", "n_envs:8", "batch_size:4", "max_grad_norm:null", *TINY[3:]]
     train([*argv, "-n", "640", *unclipped])
     train([*argv, "-n", "1280", *unclipped])  # continues from the 640 checkpoint, updates without clipping

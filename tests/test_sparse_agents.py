@@ -11,12 +11,11 @@ import copy
 import numpy as np
 import pytest
 import torch as th
+import torch.nn.functional as F
 from gymnasium import spaces
 
 from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
-import torch.nn.functional as F
-
 from bepal_zoo.common.belief import VectorDecoder, rows_mse, vector_belief_loss
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.type_aliases import TeamState
