@@ -27,6 +27,10 @@ runs:
   - {algo: bepal, env: pp-moving}
   - {algo: magic, env: pp-moving}
   - {algo: bepal_graph, env: pp-moving}
+  # the belief-weight studies' winners (docs/results/pp-zoo/tuning/, 500k env-steps) at the full budget, against
+  # the YAML's weights (bepal above): does the short study's choice hold at 2M with 3 seeds?
+  - {algo: bepal, env: pp-obstacles, label: bepal-tuned, hyperparams: {aux_coef: 3.39, vector_coef: 0.164, grid_coef: 0.00134}}
+  - {algo: bepal, env: pp-moving, label: bepal-tuned, hyperparams: {aux_coef: 0.0747, vector_coef: 0.263, grid_coef: 0.00134}}
   # extra baselines, as the budget allows
   - {algo: ic3net, env: pp}
   - {algo: commnet, env: pp}
