@@ -26,6 +26,7 @@ written to ``<log_folder>/status.md``.
 from __future__ import annotations
 
 import argparse
+import csv
 import ctypes
 import dataclasses
 import os
@@ -314,13 +315,42 @@ def run_campaign(plan: Plan, n_jobs: int = 2, poll_s: float = 2.0, report_every_
 
 
 # ------------------------------------------------------------------------------------------ pack / restore
-PACKED_FILES = ("evaluations.npz", "progress.csv", run_folder.STATUS_FILE, run_folder.CODE_FILE)
+PACKED_FILES = ("evaluations.npz", run_folder.STATUS_FILE, run_folder.CODE_FILE)
+PACKED_LOG = "progress.csv"
+# A run that logs every update (the paper protocol: one update per 640 env-steps) writes ~8k rows (1.8 MB) in
+# 5M env-steps; the packed copy keeps the shape of its curves in about this many rows.
+PACKED_LOG_ROWS = 1000
+
+
+def thin_log(source: str, target: str, max_rows: int = PACKED_LOG_ROWS) -> int:
+    """Copy the CSV log ``source`` to ``target`` keeping every k-th row (k chosen so that about ``max_rows``
+    remain), every row that holds an evaluation (an ``eval/`` column set) and the last row. Returns the
+    number of rows written."""
+    with open(source, newline="") as file:
+        reader = csv.reader(file)
+        header = next(reader, None)
+        rows = list(reader)
+    if header is None:
+        shutil.copy2(source, target)
+        return 0
+    every = max(1, -(-len(rows) // max_rows))
+    evaluated = [i for i, name in enumerate(header) if name.startswith("eval/")]
+    kept = [
+        row for index, row in enumerate(rows)
+        if index % every == 0 or index == len(rows) - 1 or any(i < len(row) and row[i] for i in evaluated)
+    ]
+    with open(target, "w", newline="") as file:
+        writer = csv.writer(file, lineterminator="\n")
+        writer.writerow(header)
+        writer.writerows(kept)
+    return len(kept)
 
 
 def pack(plan: Plan) -> list[str]:
     """Copy into the plan's pack folder what continues or reports each run on another machine: the
-    evaluations, log, settings, status and code record; the final model of a finished run (without its
-    optimizer state), else its latest checkpoint (replacing the one packed before). Returns the runs packed."""
+    evaluations, log (thinned: :func:`thin_log`), settings, status and code record; the final model of a
+    finished run (without its optimizer state), else its latest checkpoint (replacing the one packed before).
+    Returns the runs packed."""
     if not plan.pack_folder:
         raise ValueError(f"plan {plan.name} has no pack_folder")
     packed = []
@@ -336,6 +366,8 @@ def pack(plan: Plan) -> list[str]:
         for name in PACKED_FILES:
             if os.path.isfile(os.path.join(job.folder, name)):
                 shutil.copy2(os.path.join(job.folder, name), target)
+        if os.path.isfile(os.path.join(job.folder, PACKED_LOG)):
+            thin_log(os.path.join(job.folder, PACKED_LOG), os.path.join(target, PACKED_LOG))
         shutil.copytree(os.path.join(job.folder, job.env), os.path.join(target, job.env), dirs_exist_ok=True)
         if job_progress(job)["finished"]:  # a finished run ships its final model, compact
             run_folder.compact_model(os.path.join(job.folder, f"{job.env}.zip"), os.path.join(target, f"{job.env}.zip"))

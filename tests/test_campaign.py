@@ -132,3 +132,22 @@ def test_plan_hyperparams_reach_train_unchanged(tmp_path):
     assert command[command.index("--protocol") + 1] == "paper"
     with pytest.raises(ValueError, match="Unknown protocol of run 0 'authors'"):
         campaign.read_plan(write_plan(tmp_path, [{"algo": "bepal", "env": "pp", "protocol": "authors"}]))
+
+
+def test_a_packed_log_is_thinned_but_keeps_every_evaluation_and_the_last_row(tmp_path):
+    source, target = tmp_path / "progress.csv", tmp_path / "packed.csv"
+    header = "rollout/ep_rew_mean,time/total_timesteps,eval/mean_reward"
+    rows = [f"{-i / 7},{640 * (i + 1)},{i if i % 157 == 0 else ''}" for i in range(5003)]
+    source.write_text("\n".join([header, *rows]) + "\n")
+
+    assert campaign.thin_log(str(source), str(target), max_rows=500) == len(target.read_text().splitlines()) - 1
+    header_out, *kept = target.read_text().splitlines()
+    assert header_out == header
+    assert 250 <= len(kept) <= 500 + 5003 // 157 + 2  # at most max_rows, plus evaluations and the last row
+    assert set(kept) <= set(rows) and kept == sorted(kept, key=rows.index)  # rows unchanged, in order
+    assert kept[0] == rows[0] and kept[-1] == rows[-1]
+    assert [r for r in rows if r.split(",")[2]] == [r for r in kept if r.split(",")[2]]  # every evaluation
+
+    small = tmp_path / "small.csv"
+    campaign.thin_log(str(source), str(small), max_rows=10_000)
+    assert small.read_text() == source.read_text()  # a short log is packed whole
