@@ -107,6 +107,8 @@ class Run:
     folder: str
     n_timesteps: int
     protocol: str = "zoo"
+    #: trained with its preset's settings (no ``--hyperparams`` given): the paper's value applies to it
+    own_settings: bool = True
 
     @property
     def model(self) -> str:
@@ -131,7 +133,8 @@ def find_runs(folders: list[str], envs: list[str] | None = None) -> list[Run]:
             args = _read_yaml(os.path.join(folder, env, "args.yml"))
             steps = int(status.get("timesteps") or config.get("n_timesteps") or 0)
             protocol = str(args.get("protocol") or "zoo")
-            runs.append(Run(label, str(args.get("algo", label)), env, args.get("seed"), folder, steps, protocol))
+            algo, own = str(args.get("algo", label)), not args.get("hyperparams")
+            runs.append(Run(label, algo, env, args.get("seed"), folder, steps, protocol, own))
     return runs
 
 
@@ -270,6 +273,14 @@ class Cell:
     scores: dict[str, np.ndarray]  # mode -> a score per run
     stats: dict[str, dict[str, tuple[float, float, float]]]  # mode -> mean / iqm
 
+    @property
+    def paper(self) -> float | None:
+        """The paper's Table 1 value for this row: its algo's, where the row is that algo with the settings
+        of a preset (the zoo's or the paper protocol's), not a variant of it."""
+        if self.label == self.algo or all(r.own_settings for r in self.runs):
+            return PAPER_TABLE1.get(self.algo, {}).get(self.env)
+        return None
+
 
 def score_cells(
     runs: list[Run], n_episodes: int, reps: int, seed: int = EVAL_SEED, progress: Callable[[str], None] = print
@@ -302,7 +313,7 @@ def runs_table(cells: list[Cell]) -> list[str]:
     ]
     for c in cells:
         d, metric = _digits(c.env), get_spec(c.env).game.score[0]
-        paper = PAPER_TABLE1.get(c.algo, {}).get(c.env) if c.label == c.algo else None
+        paper = c.paper
         # budgets as printed: a resumed run's last rollout may end a few steps off the others'
         steps = dict.fromkeys(_steps(s) for s in sorted({r.n_timesteps for r in c.runs}))
         lines.append(
@@ -314,25 +325,63 @@ def runs_table(cells: list[Cell]) -> list[str]:
     return lines
 
 
-def improvements(cells: list[Cell], reps: int) -> list[dict[str, Any]]:
-    """Per Table 1 pair and env with both: the mean advantage and P(improvement) of the BEPAL method."""
+def comparison_pairs(cells: list[Cell], extra: list[tuple[str, str]] | None = None) -> list[tuple[str, str]]:
+    """The (first, second) labels to compare: each Table 1 pair (``bepal`` vs ``tarmac``) and each pair of
+    labels that extends it by the same suffix (``bepal-paper`` vs ``tarmac-paper``), then ``extra``."""
+    labels = {c.label: c.algo for c in cells}
+    pairs = []
+    for bepal, baseline in PAIRS:
+        for label, algo in labels.items():
+            if algo != bepal or not (label == bepal or label.startswith(f"{bepal}-")):
+                continue
+            other = baseline + label.removeprefix(bepal)
+            if labels.get(other) == baseline:
+                pairs.append((label, other))
+    for first, second in extra or []:
+        for label in (first, second):
+            if label not in labels:
+                raise ValueError(f"--pairs: no finished runs labelled {label!r}; labels: {', '.join(sorted(labels))}")
+        pairs.append((first, second))
+    return list(dict.fromkeys(pairs))
+
+
+def advantage_interval(
+    x: np.ndarray, y: np.ndarray, higher_is_better: bool, reps: int, seed: int = 0
+) -> tuple[float, float, float]:
+    """Mean of X minus mean of Y, signed so that positive favours X, with its 95 % bootstrap interval
+    (rliable, seeds of X and Y resampled independently)."""
+    rly, _ = _rliable()
+    sign = 1.0 if higher_is_better else -1.0
+    pair = {"x,y": (sign * np.asarray(x, float)[:, None], sign * np.asarray(y, float)[:, None])}
+    points, intervals = rly.get_interval_estimates(
+        pair, lambda a, b: np.array([a.mean() - b.mean()]), reps=reps, random_state=np.random.RandomState(seed)
+    )
+    return float(points["x,y"][0]), float(intervals["x,y"][0, 0]), float(intervals["x,y"][1, 0])
+
+
+def improvements(cells: list[Cell], reps: int, extra_pairs: list[tuple[str, str]] | None = None) -> list[dict[str, Any]]:
+    """Per compared pair (:func:`comparison_pairs`) and env with both: the first's mean advantage and its
+    probability of improvement over the second, with intervals."""
     by_key = {(c.label, c.env): c for c in cells}
     out = []
-    for bepal, baseline in PAIRS:
+    for first, second in comparison_pairs(cells, extra_pairs):
         for env in dict.fromkeys(c.env for c in cells):
-            if (bepal, env) not in by_key or (baseline, env) not in by_key:
+            if (first, env) not in by_key or (second, env) not in by_key:
                 continue
             higher = bool(get_spec(env).game.score[1])
-            x, y = by_key[bepal, env].scores["stochastic"], by_key[baseline, env].scores["stochastic"]
+            a, b = by_key[first, env], by_key[second, env]
+            x, y = a.scores["stochastic"], b.scores["stochastic"]
             sign = 1.0 if higher else -1.0
             paper = None
-            if env in PAPER_TABLE1.get(bepal, {}):
-                paper = sign * (PAPER_TABLE1[bepal][env] - PAPER_TABLE1[baseline][env])
+            if a.paper is not None and b.paper is not None and a.algo != b.algo:
+                paper = sign * (a.paper - b.paper)
             out.append(
                 {
-                    "pair": f"{bepal} vs {baseline}",
+                    "pair": f"{first} vs {second}",
+                    "first": first,
+                    "second": second,
                     "env": env,
-                    "advantage": sign * (x.mean() - y.mean()),
+                    "advantage": advantage_interval(x, y, higher, reps),
                     "paper_advantage": paper,
                     "poi": probability_of_improvement(x, y, higher, reps),
                     "seeds": (len(x), len(y)),
@@ -343,15 +392,21 @@ def improvements(cells: list[Cell], reps: int) -> list[dict[str, Any]]:
 
 def improvement_table(rows: list[dict[str, Any]]) -> list[str]:
     lines = [
-        "| pair | env | seeds | advantage (ours) | advantage (paper) | P(BEPAL better) [95 % CI] | verdict |",
+        "| pair | env | seeds | advantage [95 % CI] | advantage (paper) | P(first better) [95 % CI] | verdict |",
         "|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         d = _digits(row["env"])
         p, low, high = row["poi"]
-        verdict = "BEPAL better" if low > 0.5 else "baseline better" if high < 0.5 else "not resolved by these seeds"
+        verdict = (
+            f"{row['first']} better"
+            if low > 0.5
+            else f"{row['second']} better"
+            if high < 0.5
+            else "not resolved by these seeds"
+        )
         lines.append(
-            f"| {row['pair']} | {row['env']} | {row['seeds'][0]} + {row['seeds'][1]} | {_fmt(row['advantage'], d)} | "
+            f"| {row['pair']} | {row['env']} | {row['seeds'][0]} + {row['seeds'][1]} | {_ci(row['advantage'], d)} | "
             f"{_fmt(row['paper_advantage'], d)} | {p:.2f} [{low:.2f}, {high:.2f}] | {verdict} |"
         )
     return lines
@@ -361,7 +416,7 @@ def table1(cells: list[Cell], rows: list[dict[str, Any]]) -> tuple[list[str], li
     """The paper's Table 1 layout, ours (IQM [CI]) beside the paper's value; and the same as CSV rows."""
     by_key = {(c.label, c.env): c for c in cells}
     envs = [e for e in TABLE1_ENVS if any(c.env == e for c in cells)]
-    poi = {(r["pair"].split(" vs ")[0], r["env"]): r for r in rows}
+    poi = {(r["first"], r["env"]): r for r in rows if (r["first"], r["second"]) in PAIRS}
     md = ["| method | " + " | ".join(envs) + " |", "|---|" + "---|" * len(envs)]
     records: list[list[Any]] = []
     for bepal, baseline in PAIRS:
@@ -385,12 +440,12 @@ def table1(cells: list[Cell], rows: list[dict[str, Any]]) -> tuple[list[str], li
                 line.append("n/a")
                 continue
             d = _digits(env)
-            line.append(f"{_fmt(row['advantage'], d)} ({_fmt(row['paper_advantage'], d)}), P = {row['poi'][0]:.2f}")
+            line.append(f"{_fmt(row['advantage'][0], d)} ({_fmt(row['paper_advantage'], d)}), P = {row['poi'][0]:.2f}")
             records.append(
                 [
                     f"Improvement ({ALGO_LABELS[bepal]})",
                     env,
-                    row["advantage"],
+                    row["advantage"][0],
                     "",
                     row["poi"][1],
                     row["poi"][2],
@@ -547,6 +602,13 @@ def write_table(out_dir: str, stem: str, markdown: list[str], header: list[str],
     write_csv(os.path.join(out_dir, f"{stem}.csv"), header, rows)
 
 
+def _pair(text: str) -> tuple[str, str]:
+    first, sep, second = text.partition(":")
+    if not (sep and first and second):
+        raise argparse.ArgumentTypeError(f"a pair is FIRST:SECOND (two run labels), got {text!r}")
+    return first, second
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-f", "--folder", nargs="+", required=True, help="roots of run folders (<label>/<env>_<N>/)")
@@ -561,6 +623,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads")
     parser.add_argument("--ship", default=None, metavar="ZOO", help="copy each median seed into ZOO (bepal-trained-agents)")
     parser.add_argument("--min-seeds", type=int, default=3, help="seeds an (algo, env) needs before it is shipped")
+    parser.add_argument(
+        "--pairs",
+        nargs="+",
+        default=[],
+        type=_pair,
+        metavar="FIRST:SECOND",
+        help="more labels to compare (beside the Table 1 pairs), e.g. tarmac-paper-masked:tarmac-paper",
+    )
     return parser
 
 
@@ -592,7 +662,7 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         print(message, file=sys.stderr)
 
     cells = score_cells(runs, args.n_episodes, args.reps, args.seed, progress)
-    rows = improvements(cells, args.reps)
+    rows = improvements(cells, args.reps, args.pairs)
     t1_md, t1_rows = table1(cells, rows)
     rel = os.path.relpath(out_dir, os.path.dirname(os.path.abspath(args.output)))
     write_table(
@@ -624,7 +694,7 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         f"its seeds, each played afresh on {args.n_episodes} episodes of games no run trained or evaluated on",
         f"(seed {args.seed:,}), sampled actions unless marked greedy. Over seeds: IQM and mean with 95 %",
         "stratified-bootstrap intervals (rliable). With 3 seeds the IQM is the mean and the intervals are",
-        'crude; "not resolved" means the interval of P(BEPAL better) holds 0.5. Predator-Prey: steps to',
+        'crude; "not resolved" means the interval of P(first better) holds 0.5. Predator-Prey: steps to',
         "capture, lower is better (40 = never; 80 on pp-large). Rebuild with",
         "`python -m bepal_zoo.benchmark_table " + " ".join(_argv_for_page(args)) + "`.",
         "",
@@ -634,19 +704,16 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         "",
         "## BEPAL against its baseline",
         "",
-        "Advantage: the BEPAL method's mean minus its baseline's, signed so that positive favours BEPAL.",
+        "Each Table 1 pair (the BEPAL method first), the same pair under another setting (a shared label suffix,",
+        "e.g. `-paper`) and any pair asked for with `--pairs`. Advantage: the first's mean minus the second's, signed",
+        "so that positive favours the first, with a 95 % bootstrap interval (seeds resampled independently).",
         "",
         *improvement_table(rows),
         "",
-        "## Table 1 layout",
-        "",
-        "Ours: IQM [95 % CI] over seeds; in brackets, the paper's value.",
-        "",
-        *t1_md,
-        "",
-        f"![curves]({rel}/curves.png)",
-        "",
     ]
+    if any(c.label == c.algo and c.algo in PAPER_TABLE1 for c in cells):  # else every cell would read n/a
+        lines += ["## Table 1 layout", "", "Ours: IQM [95 % CI] over seeds; in brackets, the paper's value.", "", *t1_md, ""]
+    lines += [f"![curves]({rel}/curves.png)", ""]
     if args.ship:
         os.makedirs(args.ship, exist_ok=True)
         shipped = ship(cells, args.ship, args.min_seeds)
@@ -675,6 +742,8 @@ def _argv_for_page(args: argparse.Namespace) -> list[str]:
         argv += ["--transfer-from", args.transfer_from, "--transfer-to", *args.transfer_to]
     if args.ship:
         argv += ["--ship", args.ship]
+    if args.pairs:
+        argv += ["--pairs", *(f"{first}:{second}" for first, second in args.pairs)]
     return argv
 
 

@@ -336,7 +336,8 @@ def thin_log(source: str, target: str, max_rows: int = PACKED_LOG_ROWS) -> int:
     every = max(1, -(-len(rows) // max_rows))
     evaluated = [i for i, name in enumerate(header) if name.startswith("eval/")]
     kept = [
-        row for index, row in enumerate(rows)
+        row
+        for index, row in enumerate(rows)
         if index % every == 0 or index == len(rows) - 1 or any(i < len(row) and row[i] for i in evaluated)
     ]
     with open(target, "w", newline="") as file:

@@ -2,6 +2,7 @@
 
 import csv
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -125,6 +126,40 @@ def test_a_shipped_agent_reuses_its_runs_stored_evaluations(runs, tmp_path, monk
     monkeypatch.setattr(benchmark_table, "evaluate_team_policy", no_replay)
     assert benchmark_table.main([*argv, "--ship", str(zoo), "--min-seeds", "2"]) == 0
     assert "| bepal | pp |" in (zoo / "README.md").read_text()
+
+
+def test_advantage_comes_with_an_interval_signed_for_the_metric():
+    fast, slow = np.array([18.0, 19.0, 20.0]), np.array([30.0, 31.0, 32.0])
+    point, low, high = benchmark_table.advantage_interval(fast, slow, higher_is_better=False, reps=500)
+    assert point == pytest.approx(12.0) and 10.0 <= low < 12.0 < high <= 14.0
+    assert benchmark_table.advantage_interval(fast, slow, higher_is_better=True, reps=500)[0] == pytest.approx(-12.0)
+
+
+def test_a_pair_under_another_setting_and_asked_for_pairs_are_compared(runs, tmp_path, capsys):
+    root = tmp_path / "runs"
+    for label in ("tarmac", "bepal"):
+        shutil.copytree(runs / label, root / label)
+        shutil.copytree(runs / label, root / f"{label}-paper")  # the same pair under a protocol, own settings
+        for seed in (1, 2, 3):
+            args_path = root / f"{label}-paper" / f"pp_{seed}" / "pp" / "args.yml"
+            if args_path.exists():
+                args = yaml.safe_load(args_path.read_text())
+                args_path.write_text(yaml.safe_dump({**args, "hyperparams": {}, "protocol": "paper"}))
+    shutil.copytree(runs / "tarmac", root / "tarmac-masked")  # a variant with settings of its own
+    page = tmp_path / "b.md"
+    argv = ["-f", str(root), "-o", str(page), "--n-episodes", "8", "--reps", "200"]
+    assert benchmark_table.main([*argv, "--pairs", "tarmac-masked:tarmac-paper"]) == 0
+    text = page.read_text()
+    for pair in ("bepal vs tarmac", "bepal-paper vs tarmac-paper", "tarmac-masked vs tarmac-paper"):
+        assert f"| {pair} | pp | 2 + 2 |" in text
+    assert "bepal-paper vs tarmac-masked" not in text and "tarmac-masked vs tarmac |" not in text
+    assert "| bepal-paper | paper | pp |" in text and text.count("| 17.65 |") == 2  # bepal, bepal-paper
+    assert text.split("| bepal-paper vs tarmac-paper |")[1].split("\n")[0].count("21.50") == 1  # the paper's gap
+    assert text.split("| tarmac-masked | zoo |")[1].split("\n")[0].endswith("| - |")  # a variant: no paper value
+    assert "--pairs tarmac-masked:tarmac-paper" in text  # the rebuild command
+
+    assert benchmark_table.main([*argv, "--pairs", "tarmac:tarmac-x"]) == 2
+    assert "no finished runs labelled 'tarmac-x'" in capsys.readouterr().err
 
 
 def test_bad_arguments_give_one_line(tmp_path, capsys):
