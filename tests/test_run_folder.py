@@ -136,4 +136,4 @@ def test_a_run_without_gradient_clipping_continues_from_its_checkpoint(tmp_path)
     train([*argv, "-n", "640", *unclipped])
     train([*argv, "-n", "1280", *unclipped])  # continues from the 640 checkpoint, updates without clipping
     assert list(np.load(folder / "evaluations.npz")["timesteps"]) == [640, 1280]
-    assert BEPAL.load(folder / "pp.zip", max_grad_norm=None).max_grad_norm == float("inf")
+    assert BEPAL.load(folder / "pp.zip").max_grad_norm is None  # saved as given: no clipping when trained on

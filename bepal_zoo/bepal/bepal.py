@@ -134,7 +134,7 @@ class BEPAL(OnPolicyAlgorithm):
             gae_lambda=gae_lambda,
             ent_coef=ent_coef,
             vf_coef=vf_coef,
-            max_grad_norm=max_grad_norm if max_grad_norm is not None else float("inf"),
+            max_grad_norm=max_grad_norm,  # type: ignore[arg-type]  # None: no clipping (train)
             use_sde=False,
             sde_sample_freq=-1,
             stats_window_size=stats_window_size,
@@ -417,7 +417,8 @@ class BEPAL(OnPolicyAlgorithm):
                 self.policy.optimizer.zero_grad()
                 loss.backward()
                 average_gradients(self.policy.parameters())  # no-op in a single process
-                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+                if self.max_grad_norm is not None:  # None (the paper protocol): no clipping
+                    th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
                 self.policy.optimizer.step()
                 log("policy_gradient_loss", policy_loss)
                 log("value_loss", value_loss)
@@ -475,6 +476,4 @@ class BEPAL(OnPolicyAlgorithm):
 
         data, path = read_data(path)
         objects = {**safe_custom_objects(data, cls.policy_aliases), **(custom_objects or {})}
-        if "max_grad_norm" in kwargs and kwargs["max_grad_norm"] is None:  # as __init__ reads it: no clipping
-            kwargs["max_grad_norm"] = float("inf")  # (SB3 sets load's kwargs as attributes, past __init__)
         return super().load(path, env, device, objects, print_system_info, force_reset, **kwargs)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import cast
 
 import torch as th
@@ -54,21 +55,32 @@ def _no_self(mask: th.Tensor) -> th.Tensor:
 RowMessages = Callable[[int, th.Tensor], th.Tensor]
 
 
-def _heard_rows(heard: th.Tensor, living: th.Tensor, counts: list[int], dtype: th.dtype) -> tuple[th.Tensor, ...]:
-    """``heard`` ``(T, B, N)`` as one ``(M_t, 1)`` column per step, for the rows in play (``living``: flat
-    indices into ``T x B x N``, step-major, ``counts`` per step)."""
-    return heard.reshape(-1).index_select(0, living).unsqueeze(1).to(dtype).split(counts)
+@dataclass(frozen=True)
+class SequenceRows:
+    """The agent-steps in play of a stored ``(T, B, N)`` sequence, step-major: ``living`` their flat indices
+    into ``T x B x N``, ``counts`` how many per step, ``per_step`` each step's flat indices into ``B x N``."""
+
+    living: th.Tensor
+    counts: list[int]
+    per_step: tuple[th.Tensor, ...]
+
+    @classmethod
+    def of(cls, living: th.Tensor, counts: list[int], team_slots: int) -> SequenceRows:
+        """From ``living`` and ``counts``; ``team_slots`` is ``B * N``."""
+        return cls(living, counts, (living % team_slots).split(counts))
+
+    def column(self, x: th.Tensor, dtype: th.dtype) -> tuple[th.Tensor, ...]:
+        """``x`` ``(T, B, N)`` as one ``(M_t, 1)`` column per step, for the rows in play."""
+        return x.reshape(-1).index_select(0, self.living).unsqueeze(1).to(dtype).split(self.counts)
 
 
-def dense_sequence_messages(
-    block: nn.Module, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]
-) -> RowMessages:
+def dense_sequence_messages(block: nn.Module, senders: th.Tensor, receivers: th.Tensor, rows: SequenceRows) -> RowMessages:
     """:data:`RowMessages` of any block from its one-step ``forward``: the rows are laid out as ``(B, N, H)``."""
-    T, B, N = senders.shape  # noqa: RUF059 (the learning-code fingerprint of running campaigns has this line)
-    step_living = (living % (B * N)).split(counts)
+    lead = senders.shape[1:]
 
-    def message(t: int, rows: th.Tensor) -> th.Tensor:
-        return block(scatter_rows(rows, step_living[t], (B, N)), senders[t], receivers[t], step_living[t])
+    def message(t: int, hidden: th.Tensor) -> th.Tensor:
+        living = rows.per_step[t]
+        return block(scatter_rows(hidden, living, lead), senders[t], receivers[t], living)
 
     return message
 
@@ -114,24 +126,23 @@ class TarMACComm(nn.Module):
             return self.out(weights @ value) * heard
         return self.out(rows_of(weights @ value, living)) * rows_of(heard, living)
 
-    def sequence_messages(self, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]) -> RowMessages:
-        """:data:`RowMessages` over a stored sequence (``senders``, ``receivers`` ``(T, B, N)``; ``living`` flat
-        indices into ``T x B x N`` of the agents in play, ``counts`` per step). Per step: one product for query,
-        key and value of the rows, the attention of the step's games, the output of the rows; the masks are
-        computed once for all steps."""
+    def sequence_messages(self, senders: th.Tensor, receivers: th.Tensor, rows: SequenceRows) -> RowMessages:
+        """:data:`RowMessages` over a stored sequence (``senders``, ``receivers`` ``(T, B, N)``; ``rows`` the
+        agent-steps in play). Per step: one product for query, key and value of the rows, the attention of the
+        step's games, the output of the rows; the masks are computed once for all steps."""
         if self.authors_masking:  # every slot takes weight: the dense step
-            return dense_sequence_messages(self, senders, receivers, living, counts)
+            return dense_sequence_messages(self, senders, receivers, rows)
         T, B, N = senders.shape
-        step_living = (living % (B * N)).split(counts)
+        step_living = rows.per_step
         blocked = ~_no_self(senders.unsqueeze(-2).expand(T, B, N, N))  # (T, B, N_recv, N_send)
-        heard = _heard_rows(~blocked.all(-1) & receivers, living, counts, self.out.weight.dtype)
+        heard = rows.column(~blocked.all(-1) & receivers, self.out.weight.dtype)
         # the scale is folded into the query; the three projections are one product
         weight = th.cat([self.query.weight * self.scale, self.key.weight, self.value.weight])
         bias = th.cat([self.query.bias * self.scale, self.key.bias, self.value.bias])
         K = self.query.out_features
 
-        def message(t: int, rows: th.Tensor) -> th.Tensor:
-            projected = scatter_rows(F.linear(rows, weight, bias), step_living[t], (B, N))
+        def message(t: int, hidden: th.Tensor) -> th.Tensor:
+            projected = scatter_rows(F.linear(hidden, weight, bias), step_living[t], (B, N))
             query, key, value = projected[..., :K], projected[..., K : 2 * K], projected[..., 2 * K :]
             # a receiver no one may talk to gets uniform weights here, and 0 from ``heard``
             weights = th.softmax((query @ key.transpose(1, 2)).masked_fill(blocked[t], -1e9), dim=-1)
@@ -158,18 +169,18 @@ class MeanComm(nn.Module):
             return self.out(mean) * heard
         return self.out(rows_of(mean, living)) * rows_of(heard, living)
 
-    def sequence_messages(self, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor, counts: list[int]) -> RowMessages:
+    def sequence_messages(self, senders: th.Tensor, receivers: th.Tensor, rows: SequenceRows) -> RowMessages:
         """:data:`RowMessages` over a stored sequence (see :meth:`TarMACComm.sequence_messages`): the averaging
         weights of every step are computed once."""
         T, B, N = senders.shape
-        step_living = (living % (B * N)).split(counts)
+        step_living = rows.per_step
         mask = _no_self(senders.unsqueeze(-2).expand(T, B, N, N)).to(self.out.weight.dtype)
         count = mask.sum(-1, keepdim=True)
         share = mask / count.clamp(min=1.0)
-        heard = _heard_rows((count.squeeze(-1) > 0) & receivers, living, counts, self.out.weight.dtype)
+        heard = rows.column((count.squeeze(-1) > 0) & receivers, self.out.weight.dtype)
 
-        def message(t: int, rows: th.Tensor) -> th.Tensor:
-            mean = share[t] @ scatter_rows(rows, step_living[t], (B, N))
+        def message(t: int, hidden: th.Tensor) -> th.Tensor:
+            mean = share[t] @ scatter_rows(hidden, step_living[t], (B, N))
             return self.out(rows_of(mean, step_living[t])) * heard[t]
 
         return message

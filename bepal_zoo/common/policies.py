@@ -23,7 +23,7 @@ from torch import nn
 from torch.distributions import Categorical
 
 from bepal_zoo.common.belief import GridDecoder, VectorDecoder
-from bepal_zoo.common.comm import COMM_TYPES, MAGICComm, MeanComm, TarMACComm, rows_of, scatter_rows
+from bepal_zoo.common.comm import COMM_TYPES, MAGICComm, MeanComm, SequenceRows, TarMACComm, rows_of, scatter_rows
 from bepal_zoo.common.type_aliases import SequenceOutput, StepOutput, TeamState
 
 
@@ -342,7 +342,8 @@ class CommActorCriticPolicy(BasePolicy):
         in_play = alive.reshape(T, BN)
         counts_t = in_play.sum(1)
         counts = counts_t.tolist()
-        step_living = (living % BN).split(counts)
+        rows = SequenceRows.of(living, counts, BN)
+        step_living = rows.per_step
         encoded = self.encoder(obs.reshape(-1, obs.shape[-1]).index_select(0, living)).split(counts)
         # where each agent-step's previous state is: a row of step t-1 (of the initial state at t = 0), else the
         # zero row appended after them
@@ -360,7 +361,7 @@ class CommActorCriticPolicy(BasePolicy):
                 senders = alive & talked & keep.view(T, B, N)
             else:
                 senders = alive
-            message_of = self.comm.sequence_messages(senders, alive, living, counts)
+            message_of = self.comm.sequence_messages(senders, alive, rows)
         zero = init_state.hidden.new_zeros(1, H)
         hidden, cell = init_state.hidden.reshape(BN, H), init_state.cell.reshape(BN, H)
         features, cells = [], []
