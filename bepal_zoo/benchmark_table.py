@@ -338,9 +338,14 @@ def comparison_pairs(cells: list[Cell], extra: list[tuple[str, str]] | None = No
             if labels.get(other) == baseline:
                 pairs.append((label, other))
     for first, second in extra or []:
-        for label in (first, second):
-            if label not in labels:
-                raise ValueError(f"--pairs: no finished runs labelled {label!r}; labels: {', '.join(sorted(labels))}")
+        missing = [label for label in (first, second) if label not in labels]
+        if missing:  # a campaign still training, or a typo: the page is written without the pair
+            print(
+                f"--pairs {first}:{second} skipped: no finished runs labelled {', '.join(map(repr, missing))} "
+                f"(labels: {', '.join(sorted(labels))})",
+                file=sys.stderr,
+            )
+            continue
         pairs.append((first, second))
     return list(dict.fromkeys(pairs))
 
@@ -708,7 +713,7 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         "e.g. `-paper`) and any pair asked for with `--pairs`. Advantage: the first's mean minus the second's, signed",
         "so that positive favours the first, with a 95 % bootstrap interval (seeds resampled independently).",
         "",
-        *improvement_table(rows),
+        *(improvement_table(rows) if rows else ["No pair has finished runs under both labels yet."]),
         "",
     ]
     if any(c.label == c.algo and c.algo in PAPER_TABLE1 for c in cells):  # else every cell would read n/a

@@ -158,8 +158,8 @@ def test_a_pair_under_another_setting_and_asked_for_pairs_are_compared(runs, tmp
     assert text.split("| tarmac-masked | zoo |")[1].split("\n")[0].endswith("| - |")  # a variant: no paper value
     assert "--pairs tarmac-masked:tarmac-paper" in text  # the rebuild command
 
-    assert benchmark_table.main([*argv, "--pairs", "tarmac:tarmac-x"]) == 2
-    assert "no finished runs labelled 'tarmac-x'" in capsys.readouterr().err
+    assert benchmark_table.main([*argv, "--pairs", "tarmac:tarmac-x"]) == 0  # e.g. a campaign still training
+    assert "--pairs tarmac:tarmac-x skipped: no finished runs labelled 'tarmac-x'" in capsys.readouterr().err
 
 
 def test_bad_arguments_give_one_line(tmp_path, capsys):
