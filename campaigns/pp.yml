@@ -31,6 +31,7 @@ runs:
   # the YAML's weights (bepal above): does the short study's choice hold at 2M with 3 seeds?
   - {algo: bepal, env: pp-obstacles, label: bepal-tuned, hyperparams: {aux_coef: 3.39, vector_coef: 0.164, grid_coef: 0.00134}}
   - {algo: bepal, env: pp-moving, label: bepal-tuned, hyperparams: {aux_coef: 0.0747, vector_coef: 0.263, grid_coef: 0.00134}}
+  - {algo: bepal_graph, env: pp-obstacles, label: bepal_graph-tuned, hyperparams: {aux_coef: 0.162, vector_coef: 5.04, grid_coef: 0.00417}}
   # extra baselines, as the budget allows
   - {algo: ic3net, env: pp}
   - {algo: commnet, env: pp}
