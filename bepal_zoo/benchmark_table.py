@@ -14,11 +14,13 @@ without replaying what has not changed.
 A run's score is its mean of the env's metric over the episodes; over seeds the page gives the mean and
 the interquartile mean (IQM) with 95 % stratified-bootstrap intervals (rliable; with 3 seeds the IQM
 equals the mean, and an interval from 3 values is wide: read it as such), and for each Table 1 pair
-(BEPAL-Broadcast vs TarMAC, BEPAL-GraphComm vs MAGIC) the probability that the BEPAL method improves on its
-baseline, P(X > Y) over seeds, with its interval. Writes ``-o`` (Markdown), and into ``--out-dir``:
-``scores.csv`` (a row per run), ``table1.md`` / ``table1.csv`` (the paper's layout, its values beside ours),
-``curves.png`` (Figure 2 style: per env, the IQM over seeds of every evaluation with a bootstrap band) and,
-with ``--transfer-from ENV``, ``table3.md`` / ``.csv`` (that env's models played on ``--transfer-to``).
+(BEPAL-Broadcast vs TarMAC, BEPAL-GraphComm vs MAGIC), for the same pair under a shared label suffix
+(``bepal-paper`` vs ``tarmac-paper``) and for each ``--pairs FIRST:SECOND``, the first's advantage and the
+probability that it improves on the second, P(X > Y) over seeds, each with its interval. Writes ``-o``
+(Markdown), and into ``--out-dir``: ``scores.csv`` (a row per run), ``table1.md`` / ``table1.csv`` (the
+paper's layout, its values beside ours), ``curves.png`` (Figure 2 style: per env, the IQM over seeds of
+every evaluation with a bootstrap band; runs of another protocol in ``curves_<protocol>.png``) and, with
+``--transfer-from ENV``, ``table3.md`` / ``.csv`` (that env's models played on ``--transfer-to``).
 """
 
 from __future__ import annotations
@@ -691,7 +693,14 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
             for i, r in enumerate(c.runs)
         ],
     )
-    plot_curves(cells, os.path.join(out_dir, "curves.png"), min(args.reps, 2000))
+    # one figure per protocol (their budgets differ: 2M for the zoo, 5M+ for the paper's): curves.png for the
+    # zoo's (or the only one), curves_<protocol>.png for another
+    protocols = list(dict.fromkeys(c.runs[0].protocol for c in cells))
+    figures = {}
+    for protocol in protocols:
+        name = "curves.png" if protocol == "zoo" or len(protocols) == 1 else f"curves_{protocol}.png"
+        figures[protocol] = name
+        plot_curves([c for c in cells if c.runs[0].protocol == protocol], os.path.join(out_dir, name), min(args.reps, 2000))
     lines = [
         "# Benchmark",
         "",
@@ -718,7 +727,8 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
     ]
     if any(c.label == c.algo and c.algo in PAPER_TABLE1 for c in cells):  # else every cell would read n/a
         lines += ["## Table 1 layout", "", "Ours: IQM [95 % CI] over seeds; in brackets, the paper's value.", "", *t1_md, ""]
-    lines += [f"![curves]({rel}/curves.png)", ""]
+    for protocol, name in figures.items():
+        lines += [f"![curves, {protocol} protocol]({rel}/{name})", ""]
     if args.ship:
         os.makedirs(args.ship, exist_ok=True)
         shipped = ship(cells, args.ship, args.min_seeds)

@@ -157,6 +157,8 @@ def test_a_pair_under_another_setting_and_asked_for_pairs_are_compared(runs, tmp
     assert text.split("| bepal-paper vs tarmac-paper |")[1].split("\n")[0].count("21.50") == 1  # the paper's gap
     assert text.split("| tarmac-masked | zoo |")[1].split("\n")[0].endswith("| - |")  # a variant: no paper value
     assert "--pairs tarmac-masked:tarmac-paper" in text  # the rebuild command
+    assert "](./curves.png)" in text and "](./curves_paper.png)" in text  # a figure per protocol
+    assert os.path.getsize(tmp_path / "curves_paper.png") > 5000
 
     assert benchmark_table.main([*argv, "--pairs", "tarmac:tarmac-x"]) == 0  # e.g. a campaign still training
     assert "--pairs tarmac:tarmac-x skipped: no finished runs labelled 'tarmac-x'" in capsys.readouterr().err
