@@ -276,6 +276,10 @@ class Cell:
     stats: dict[str, dict[str, tuple[float, float, float]]]  # mode -> mean / iqm
 
     @property
+    def protocol(self) -> str:
+        return self.runs[0].protocol
+
+    @property
     def paper(self) -> float | None:
         """The paper's Table 1 value for this row: its algo's, where the row is that algo with the settings
         of a preset (the zoo's or the paper protocol's), not a variant of it."""
@@ -319,7 +323,7 @@ def runs_table(cells: list[Cell]) -> list[str]:
         # budgets as printed: a resumed run's last rollout may end a few steps off the others'
         steps = dict.fromkeys(_steps(s) for s in sorted({r.n_timesteps for r in c.runs}))
         lines.append(
-            f"| {c.label} | {c.runs[0].protocol} | {c.env} | {'/'.join(steps)} | {len(c.runs)} "
+            f"| {c.label} | {c.protocol} | {c.env} | {'/'.join(steps)} | {len(c.runs)} "
             f"| {metric} | "
             f"{_ci(c.stats['stochastic']['iqm'], d)} | {_ci(c.stats['stochastic']['mean'], d)} | "
             f"{_ci(c.stats['greedy']['iqm'], d)} | {_fmt(paper, d) if paper is not None else '-'} |"
@@ -384,7 +388,6 @@ def improvements(cells: list[Cell], reps: int, extra_pairs: list[tuple[str, str]
                 paper = sign * (a.paper - b.paper)
             out.append(
                 {
-                    "pair": f"{first} vs {second}",
                     "first": first,
                     "second": second,
                     "env": env,
@@ -405,15 +408,12 @@ def improvement_table(rows: list[dict[str, Any]]) -> list[str]:
     for row in rows:
         d = _digits(row["env"])
         p, low, high = row["poi"]
-        verdict = (
-            f"{row['first']} better"
-            if low > 0.5
-            else f"{row['second']} better"
-            if high < 0.5
-            else "not resolved by these seeds"
-        )
+        verdict = "not resolved by these seeds"
+        if low > 0.5 or high < 0.5:
+            verdict = f"{row['first'] if low > 0.5 else row['second']} better"
         lines.append(
-            f"| {row['pair']} | {row['env']} | {row['seeds'][0]} + {row['seeds'][1]} | {_ci(row['advantage'], d)} | "
+            f"| {row['first']} vs {row['second']} | {row['env']} | {row['seeds'][0]} + {row['seeds'][1]} "
+            f"| {_ci(row['advantage'], d)} | "
             f"{_fmt(row['paper_advantage'], d)} | {p:.2f} [{low:.2f}, {high:.2f}] | {verdict} |"
         )
     return lines
@@ -695,12 +695,12 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
     )
     # one figure per protocol (their budgets differ: 2M for the zoo, 5M+ for the paper's): curves.png for the
     # zoo's (or the only one), curves_<protocol>.png for another
-    protocols = list(dict.fromkeys(c.runs[0].protocol for c in cells))
+    protocols = list(dict.fromkeys(c.protocol for c in cells))
     figures = {}
     for protocol in protocols:
         name = "curves.png" if protocol == "zoo" or len(protocols) == 1 else f"curves_{protocol}.png"
         figures[protocol] = name
-        plot_curves([c for c in cells if c.runs[0].protocol == protocol], os.path.join(out_dir, name), min(args.reps, 2000))
+        plot_curves([c for c in cells if c.protocol == protocol], os.path.join(out_dir, name), min(args.reps, 2000))
     lines = [
         "# Benchmark",
         "",

@@ -128,7 +128,7 @@ def test_a_module_that_no_longer_counts_as_learning_code_does_not_block_a_resume
 
 def test_a_run_without_gradient_clipping_continues_from_its_checkpoint(tmp_path):
     """``max_grad_norm: null`` (the paper protocol) is no clipping when a run is continued too: loading a
-    checkpoint sets the settings past ``__init__``, which used to leave None for the clipping to choke on."""
+    checkpoint sets the settings past ``__init__``, so the training step itself must read None as no clipping."""
     folder = tmp_path / "run"
     argv = ["--algo", "tarmac", "--env", "pp", "--seed", "3", "--eval-freq", "640", "--save-freq", "640"]
     argv += ["--run-folder", str(folder)]
