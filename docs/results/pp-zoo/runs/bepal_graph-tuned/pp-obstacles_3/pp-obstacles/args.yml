@@ -1,0 +1,37 @@
+algo: bepal_graph
+conf_file: null
+deterministic_eval: false
+env: pp-obstacles
+env_kwargs: {}
+eval_env_kwargs: {}
+eval_episodes: 128
+eval_freq: 50000
+hyperparams:
+  aux_coef: 0.162
+  grid_coef: 0.00417
+  vector_coef: 5.04
+log_folder: logs
+max_total_trials: null
+n_envs: 0
+n_eval_envs: null
+n_evaluations: 10
+n_jobs: 1
+n_startup_trials: 5
+n_timesteps: 2000000
+n_trials: 50
+num_threads: 1
+optimize_hyperparameters: false
+progress: false
+protocol: zoo
+pruner: median
+run_folder: /root/bepal-runs/pp-zoo/bepal_graph-tuned/pp-obstacles_3
+sampler: tpe
+save_freq: 250000
+search_space: all
+seed: 3
+storage: null
+study_name: null
+tensorboard_log: ''
+trained_agent: ''
+trial_id: null
+verbose: 0
