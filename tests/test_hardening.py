@@ -199,7 +199,12 @@ def test_kill_9_at_random_moments_never_leaves_a_broken_file_under_a_final_name(
     kills = 0
     while kills < 4:
         process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(delays.uniform(1.5, 6.0))
+        # Kill at a random moment after the run has made progress (a new checkpoint) rather than after a fixed
+        # wall time: a fast machine would otherwise finish the run before the second kill.
+        reached = (run_folder.latest_checkpoint(folder) or (0, ""))[0]
+        while process.poll() is None and (run_folder.latest_checkpoint(folder) or (0, ""))[0] <= reached:
+            time.sleep(0.02)
+        time.sleep(delays.uniform(0.0, 0.3))
         if process.poll() is not None:  # finished before this kill
             break
         process.send_signal(signal.SIGKILL)
