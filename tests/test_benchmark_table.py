@@ -26,6 +26,27 @@ def test_statistics_come_from_rliable_with_the_metric_direction_respected():
     assert point.tolist() == [2.0, 6.0] and (low <= point).all() and (high >= point).all()
 
 
+def test_intervals_depend_on_their_seed_alone_and_the_curve_is_rliables_iqm_per_step():
+    from rliable import metrics
+
+    values = np.random.default_rng(3).normal(20.0, 3.0, size=(5, 12))
+    first = benchmark_table.iqm_curve(values, reps=300, seed=1)
+    np.random.seed(99)  # whatever ran before: rliable resamples with NumPy's global generator
+    state = np.random.get_state()
+    again = benchmark_table.iqm_curve(values, reps=300, seed=1)
+    assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
+    assert np.array_equal(np.random.get_state()[1], state[1])  # the global generator is put back as it was
+    assert not np.array_equal(first[1], benchmark_table.iqm_curve(values, reps=300, seed=2)[1])
+
+    def per_step(x):
+        return np.array([metrics.aggregate_iqm(x[..., t]) for t in range(x.shape[-1])])
+
+    points, intervals = benchmark_table.bootstrap({"c": values[:, None, :]}, per_step, reps=300, seed=1)
+    assert np.allclose(first[0], points["c"]) and np.allclose(first[1:], intervals["c"])
+    scores = {"a": values[:, 0]}
+    assert benchmark_table.interval_estimates(scores, 300) == benchmark_table.interval_estimates(scores, 300)
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("runs")
