@@ -18,9 +18,10 @@ equals the mean, and an interval from 3 values is wide: read it as such), and fo
 (``bepal-paper`` vs ``tarmac-paper``) and for each ``--pairs FIRST:SECOND``, the first's advantage and the
 probability that it improves on the second, P(X > Y) over seeds, each with its interval. Writes ``-o``
 (Markdown), and into ``--out-dir``: ``scores.csv`` (a row per run), ``table1.md`` / ``table1.csv`` (the
-paper's layout, its values beside ours), ``curves.png`` (Figure 2 style: per env, the IQM over seeds of
-every evaluation with a bootstrap band; runs of another protocol in ``curves_<protocol>.png``) and, with
-``--transfer-from ENV``, ``table3.md`` / ``.csv`` (that env's models played on ``--transfer-to``).
+paper's layout, its values beside ours; when a run holds a Table 1 algorithm under its own name),
+``curves.png`` (Figure 2 style: per env, the IQM over seeds of every evaluation with a bootstrap band; runs of
+another protocol in ``curves_<protocol>.png``) and, with ``--transfer-from ENV``, ``table3.md`` / ``.csv``
+(that env's models played on ``--transfer-to``).
 """
 
 from __future__ import annotations
@@ -684,10 +685,11 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
     cells = score_cells(runs, args.n_episodes, args.reps, args.seed, progress)
     rows = improvements(cells, args.reps, args.pairs)
     t1_md, t1_rows = table1(cells, rows)
+    has_table1 = any(c.label == c.algo and c.algo in PAPER_TABLE1 for c in cells)  # else every cell would read n/a
     rel = os.path.relpath(out_dir, os.path.dirname(os.path.abspath(args.output)))
-    write_table(
-        out_dir, "table1", t1_md, ["method", "env", "mean", "iqm", "iqm_ci_low", "iqm_ci_high", "seeds", "paper"], t1_rows
-    )
+    if has_table1:
+        columns = ["method", "env", "mean", "iqm", "iqm_ci_low", "iqm_ci_high", "seeds", "paper"]
+        write_table(out_dir, "table1", t1_md, columns, t1_rows)
     write_csv(
         os.path.join(out_dir, "scores.csv"),
         ["label", "algo", "env", "seed", "env_steps", "stochastic", "greedy", "folder"],
@@ -738,7 +740,7 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         *(improvement_table(rows) if rows else ["No pair has finished runs under both labels yet."]),
         "",
     ]
-    if any(c.label == c.algo and c.algo in PAPER_TABLE1 for c in cells):  # else every cell would read n/a
+    if has_table1:
         lines += ["## Table 1 layout", "", "Ours: IQM [95 % CI] over seeds; in brackets, the paper's value.", "", *t1_md, ""]
     for protocol, name in figures.items():
         lines += [f"![curves, {protocol} protocol]({rel}/{name})", ""]

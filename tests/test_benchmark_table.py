@@ -184,6 +184,13 @@ def test_a_pair_under_another_setting_and_asked_for_pairs_are_compared(runs, tmp
     assert benchmark_table.main([*argv, "--pairs", "tarmac:tarmac-x"]) == 0  # e.g. a campaign still training
     assert "--pairs tarmac:tarmac-x skipped: no finished runs labelled 'tarmac-x'" in capsys.readouterr().err
 
+    variants = tmp_path / "variants"  # a page of labelled runs only (the paper protocol's): no Table 1 layout
+    for label in ("tarmac-paper", "bepal-paper"):
+        shutil.copytree(root / label, variants / "runs" / label)
+    assert benchmark_table.main(["-f", str(variants / "runs"), "-o", str(variants / "b.md"), *argv[4:]]) == 0
+    assert "| bepal-paper vs tarmac-paper | pp | 2 + 2 |" in (variants / "b.md").read_text()
+    assert "Table 1 layout" not in (variants / "b.md").read_text() and not (variants / "table1.csv").exists()
+
 
 def test_bad_arguments_give_one_line(tmp_path, capsys):
     assert benchmark_table.main(["-f", str(tmp_path / "none"), "-o", str(tmp_path / "b.md")]) == 2
