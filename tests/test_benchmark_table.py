@@ -4,7 +4,6 @@ import csv
 import os
 import shutil
 
-import numpy as np
 import pytest
 import yaml
 
@@ -12,39 +11,6 @@ from bepal_zoo import benchmark_table
 from bepal_zoo.common import run_folder
 from bepal_zoo.enjoy import enjoy
 from bepal_zoo.train import train
-
-
-def test_statistics_come_from_rliable_with_the_metric_direction_respected():
-    stats = benchmark_table.interval_estimates({"a": np.array([1.0, 2.0, 3.0, 10.0])}, reps=500)["a"]
-    assert stats["mean"][0] == pytest.approx(4.0) and stats["iqm"][0] == pytest.approx(2.5)  # the middle half
-    low, high = stats["mean"][1:]
-    assert 1.0 <= low < 4.0 < high <= 10.0
-    fast, slow = np.array([18.0, 19.0, 20.0]), np.array([30.0, 31.0, 32.0])
-    assert benchmark_table.probability_of_improvement(fast, slow, higher_is_better=False, reps=500) == (1.0, 1.0, 1.0)
-    assert benchmark_table.probability_of_improvement(fast, slow, higher_is_better=True, reps=500)[0] == 0.0
-    point, low, high = benchmark_table.iqm_curve(np.array([[1.0, 5.0], [2.0, 6.0], [3.0, 7.0]]), reps=200)
-    assert point.tolist() == [2.0, 6.0] and (low <= point).all() and (high >= point).all()
-
-
-def test_intervals_depend_on_their_seed_alone_and_the_curve_is_rliables_iqm_per_step():
-    from rliable import metrics
-
-    values = np.random.default_rng(3).normal(20.0, 3.0, size=(5, 12))
-    first = benchmark_table.iqm_curve(values, reps=300, seed=1)
-    np.random.seed(99)  # whatever ran before: rliable resamples with NumPy's global generator
-    state = np.random.get_state()
-    again = benchmark_table.iqm_curve(values, reps=300, seed=1)
-    assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
-    assert np.array_equal(np.random.get_state()[1], state[1])  # the global generator is put back as it was
-    assert not np.array_equal(first[1], benchmark_table.iqm_curve(values, reps=300, seed=2)[1])
-
-    def per_step(x):
-        return np.array([metrics.aggregate_iqm(x[..., t]) for t in range(x.shape[-1])])
-
-    points, intervals = benchmark_table.bootstrap({"c": values[:, None, :]}, per_step, reps=300, seed=1)
-    assert np.allclose(first[0], points["c"]) and np.allclose(first[1:], intervals["c"])
-    scores = {"a": values[:, 0]}
-    assert benchmark_table.interval_estimates(scores, 300) == benchmark_table.interval_estimates(scores, 300)
 
 
 @pytest.fixture(scope="module")
@@ -147,13 +113,6 @@ def test_a_shipped_agent_reuses_its_runs_stored_evaluations(runs, tmp_path, monk
     monkeypatch.setattr(benchmark_table, "evaluate_team_policy", no_replay)
     assert benchmark_table.main([*argv, "--ship", str(zoo), "--min-seeds", "2"]) == 0
     assert "| bepal | pp |" in (zoo / "README.md").read_text()
-
-
-def test_advantage_comes_with_an_interval_signed_for_the_metric():
-    fast, slow = np.array([18.0, 19.0, 20.0]), np.array([30.0, 31.0, 32.0])
-    point, low, high = benchmark_table.advantage_interval(fast, slow, higher_is_better=False, reps=500)
-    assert point == pytest.approx(12.0) and 10.0 <= low < 12.0 < high <= 14.0
-    assert benchmark_table.advantage_interval(fast, slow, higher_is_better=True, reps=500)[0] == pytest.approx(-12.0)
 
 
 def test_a_pair_under_another_setting_and_asked_for_pairs_are_compared(runs, tmp_path, capsys):

@@ -1,0 +1,46 @@
+"""The statistics over seeds (rliable): intervals, probability of improvement, advantages, IQM curves."""
+
+import numpy as np
+import pytest
+
+from bepal_zoo.analysis import statistics
+
+
+def test_statistics_come_from_rliable_with_the_metric_direction_respected():
+    stats = statistics.interval_estimates({"a": np.array([1.0, 2.0, 3.0, 10.0])}, reps=500)["a"]
+    assert stats["mean"][0] == pytest.approx(4.0) and stats["iqm"][0] == pytest.approx(2.5)  # the middle half
+    low, high = stats["mean"][1:]
+    assert 1.0 <= low < 4.0 < high <= 10.0
+    fast, slow = np.array([18.0, 19.0, 20.0]), np.array([30.0, 31.0, 32.0])
+    assert statistics.probability_of_improvement(fast, slow, higher_is_better=False, reps=500) == (1.0, 1.0, 1.0)
+    assert statistics.probability_of_improvement(fast, slow, higher_is_better=True, reps=500)[0] == 0.0
+    point, low, high = statistics.iqm_curve(np.array([[1.0, 5.0], [2.0, 6.0], [3.0, 7.0]]), reps=200)
+    assert point.tolist() == [2.0, 6.0] and (low <= point).all() and (high >= point).all()
+
+
+def test_intervals_depend_on_their_seed_alone_and_the_curve_is_rliables_iqm_per_step():
+    from rliable import metrics
+
+    values = np.random.default_rng(3).normal(20.0, 3.0, size=(5, 12))
+    first = statistics.iqm_curve(values, reps=300, seed=1)
+    np.random.seed(99)  # whatever ran before: rliable resamples with NumPy's global generator
+    state = np.random.get_state()
+    again = statistics.iqm_curve(values, reps=300, seed=1)
+    assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
+    assert np.array_equal(np.random.get_state()[1], state[1])  # the global generator is put back as it was
+    assert not np.array_equal(first[1], statistics.iqm_curve(values, reps=300, seed=2)[1])
+
+    def per_step(x):
+        return np.array([metrics.aggregate_iqm(x[..., t]) for t in range(x.shape[-1])])
+
+    points, intervals = statistics.bootstrap({"c": values[:, None, :]}, per_step, reps=300, seed=1)
+    assert np.allclose(first[0], points["c"]) and np.allclose(first[1:], intervals["c"])
+    scores = {"a": values[:, 0]}
+    assert statistics.interval_estimates(scores, 300) == statistics.interval_estimates(scores, 300)
+
+
+def test_advantage_comes_with_an_interval_signed_for_the_metric():
+    fast, slow = np.array([18.0, 19.0, 20.0]), np.array([30.0, 31.0, 32.0])
+    point, low, high = statistics.advantage_interval(fast, slow, higher_is_better=False, reps=500)
+    assert point == pytest.approx(12.0) and 10.0 <= low < 12.0 < high <= 14.0
+    assert statistics.advantage_interval(fast, slow, higher_is_better=True, reps=500)[0] == pytest.approx(-12.0)
