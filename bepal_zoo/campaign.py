@@ -30,6 +30,7 @@ import csv
 import ctypes
 import dataclasses
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -424,8 +425,8 @@ def main(argv: list[str] | None = None) -> int:
             packed = pack(plan)
             print(f"Packed {len(packed)} runs into {plan.pack_folder}")
         elif args.dry_run:
-            for job in plan.jobs:
-                print(" ".join(job.command()[1:]))
+            for job in plan.jobs:  # copy-pasteable: quoted where a value holds spaces (flow-style hyperparams)
+                print(shlex.join(["python", *job.command()[1:]]))
         else:
             states = run_campaign(plan, args.jobs, report_every_s=args.report_every)
             return 1 if "failed" in states.values() else 0

@@ -1,6 +1,7 @@
 """Campaigns: a plan's runs trained in parallel, killed with ``kill -9`` and continued, packed and restored."""
 
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -117,7 +118,7 @@ def test_bad_plans_fail_with_one_line_naming_the_problem(tmp_path, runs, message
     assert message in capsys.readouterr().err
 
 
-def test_plan_hyperparams_reach_train_unchanged(tmp_path):
+def test_plan_hyperparams_reach_train_unchanged(tmp_path, capsys):
     hyperparams = {
         "learning_rate": 1e-6,
         "policy_kwargs": {"optimizer_kwargs": {"eps": 1e-06}, "gate": False},
@@ -130,6 +131,11 @@ def test_plan_hyperparams_reach_train_unchanged(tmp_path):
     items = command[command.index("--hyperparams") + 1 :]
     assert parse_key_values(items) == hyperparams
     assert command[command.index("--protocol") + 1] == "paper"
+    plan_path = write_plan(tmp_path, [{"algo": "bepal", "env": "pp", "hyperparams": hyperparams}])
+    assert campaign.main([plan_path, "--dry-run"]) == 0
+    printed = shlex.split(capsys.readouterr().out.splitlines()[0])  # the printed command, as a shell reads it
+    assert printed[:3] == ["python", "-m", "bepal_zoo.train"]
+    assert parse_key_values(printed[printed.index("--hyperparams") + 1 :]) == hyperparams
     with pytest.raises(ValueError, match="Unknown protocol of run 0 'authors'"):
         campaign.read_plan(write_plan(tmp_path, [{"algo": "bepal", "env": "pp", "protocol": "authors"}]))
 
