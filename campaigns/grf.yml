@@ -1,6 +1,6 @@
 # The Google Research Football zoo (Table 1, GRF column): academy 3-vs-1 with the YAML's teacher warm-up,
-# 3 seeds, 2M env-steps (the engine makes this ~100x costlier per step than Predator-Prey: one job per core
-# steps its games in-process). Needs gfootball (scripts/install_football.sh).
+# 3 seeds, 2M env-steps (PPO trains at ~0.3-0.4k env-steps/s here against ~3k on Predator-Prey, docs/speed.md;
+# one job per core steps its games in-process). Needs gfootball (scripts/install_football.sh).
 # python -m bepal_zoo.campaign campaigns/grf.yml --jobs 2
 name: grf-zoo
 log_folder: ~/bepal-runs/grf-zoo

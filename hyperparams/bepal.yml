@@ -20,9 +20,9 @@ pp: &pp
   bptt_len: 10
   num_threads: 1
   policy_kwargs: {hidden_size: 64}
-  # lambda, mu, nu: the best of a 13-trial Optuna study over the belief weights alone (500k env-steps,
-  # docs/results/pp-zoo/tuning/). pp-obstacles and pp-moving inherit them: their own 12-trial studies
-  # (same folder) found no weights ahead of these beyond one seed's noise.
+  # lambda, mu, nu: chosen by a 13-trial Optuna study over the belief weights alone (500k env-steps,
+  # docs/results/pp-zoo/tuning/); level with the former 1 / 1 / 0.05 at 2M (benchmark.md). pp-obstacles and
+  # pp-moving inherit them: their own studies' winners were level with these at 2M too.
   # The former defaults (1.0, 1.0, 0.05: the authors' 20:1 vector-to-grid ratio on mean-reduced losses)
   # are trained beside them in campaigns/pp.yml (label bepal-defaults).
   aux_coef: 0.148
@@ -60,7 +60,7 @@ tj-easy: &tj
   max_grad_norm: 0.5
   bptt_len: 10
   num_threads: 1
-  # always talk, as IC3Net/MAGIC (and BEPAL's master) fix the gate in TJ; a learned gate lost 1 seed of 3
+  # always talk, as IC3Net/MAGIC (and the authors' BEPAL code, master branch) fix the gate in TJ; a learned gate lost 1 seed of 3
   policy_kwargs: {hidden_size: 128, gate: false}
   aux_coef: 1.0
   vector_coef: 1.0
@@ -87,7 +87,8 @@ tj-hard-add0.1:
   n_steps: 80
 
 # Robotic Warehouse (also used for every rware-<size>-<n>ag id): the heuristic teacher acts for the first
-# teacher_steps (a sharp switch, as in the paper) while the policy imitates it; then RL goes on alone.
+# teacher_steps (a sharp switch; the authors' teacher acts for about the first 6,000 of 8,001 epochs, so 3M of 4M
+# here) while the policy imitates it; then RL goes on alone.
 rware:
   n_timesteps: 4000000
   n_steps: 50

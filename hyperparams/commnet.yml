@@ -49,7 +49,7 @@ tj-easy: &tj
   max_grad_norm: 0.5
   bptt_len: 10
   num_threads: 1
-  # always talk, as IC3Net/MAGIC (and BEPAL's master) fix the gate in TJ; a learned gate lost 1 seed of 3
+  # always talk, as IC3Net/MAGIC (and the authors' BEPAL code, master branch) fix the gate in TJ; a learned gate lost 1 seed of 3
   policy_kwargs: {hidden_size: 128, gate: false}
   # IC3Net's curriculum: add_rate from 0.1 to 0.3 over the first half (evaluation always at 0.3)
   curriculum: {add_rate: [0.1, 0.3, 0.5]}
@@ -73,7 +73,8 @@ tj-hard-add0.1:
   n_steps: 80
 
 # Robotic Warehouse (also used for every rware-<size>-<n>ag id): the heuristic teacher acts for the first
-# teacher_steps (a sharp switch, as in the paper) while the policy imitates it; then RL goes on alone.
+# teacher_steps (a sharp switch; the authors' teacher acts for about the first 6,000 of 8,001 epochs, so 3M of 4M
+# here) while the policy imitates it; then RL goes on alone.
 rware:
   n_timesteps: 4000000
   n_steps: 50
