@@ -16,6 +16,8 @@ defaults:
 runs:
   - {algo: tarmac, env: pp, label: tarmac-paper}
   - {algo: bepal, env: pp, label: bepal-paper}
+  # the project's masking: --hyperparams replaces the preset's policy_kwargs whole, so these repeat its entries
+  # without comm_kwargs {authors_masking: true}
   - {algo: tarmac, env: pp, label: tarmac-paper-masked,
      hyperparams: {policy_kwargs: {hidden_size: 64, optimizer_class: rmsprop, optimizer_kwargs: {alpha: 0.97, eps: 1.0e-6}}}}
   - {algo: bepal, env: pp, label: bepal-paper-masked,
