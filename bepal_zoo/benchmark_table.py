@@ -329,7 +329,9 @@ def improvements(cells: list[Cell], reps: int, extra_pairs: list[tuple[str, str]
     return out
 
 
-def improvement_table(rows: list[dict[str, Any]]) -> list[str]:
+def improvement_table(rows: list[dict[str, Any]], min_seeds: int = 3) -> list[str]:
+    """The comparison rows; a verdict only where both sides have ``min_seeds`` seeds (a bootstrap over fewer
+    cannot see a side's spread: one seed against three reads P = 1.00 [1.00, 1.00] from one lucky run)."""
     lines = [
         "| pair | env | seeds | advantage [95 % CI] | advantage (paper) | P(first better) [95 % CI] | verdict |",
         "|---|---|---|---|---|---|---|",
@@ -338,7 +340,9 @@ def improvement_table(rows: list[dict[str, Any]]) -> list[str]:
         d = _digits(row["env"])
         p, low, high = row["poi"]
         verdict = "not resolved by these seeds"
-        if low > 0.5 or high < 0.5:
+        if min(row["seeds"]) < min_seeds:
+            verdict = f"too few seeds to judge (< {min_seeds})"
+        elif low > 0.5 or high < 0.5:
             verdict = f"{row['first'] if low > 0.5 else row['second']} better"
         lines.append(
             f"| {row['first']} vs {row['second']} | {row['env']} | {row['seeds'][0]} + {row['seeds'][1]} "
@@ -561,7 +565,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out-dir", default=None, help="scores.csv, table1.*, table3.*, curves.png (default: next to -o)")
     parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads")
     parser.add_argument("--ship", default=None, metavar="ZOO", help="copy each median seed into ZOO (bepal-trained-agents)")
-    parser.add_argument("--min-seeds", type=int, default=3, help="seeds an (algo, env) needs before it is shipped")
+    parser.add_argument(
+        "--min-seeds",
+        type=int,
+        default=3,
+        help="seeds an (algo, env) needs to be shipped, and each side of a comparison to get a verdict",
+    )
     parser.add_argument(
         "--pairs",
         nargs="+",
@@ -659,7 +668,7 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         'stratified-bootstrap interval; "not resolved" means that interval holds 0.5. Each interval holds for',
         "its own comparison; none is corrected for the number of comparisons on the page.",
         "",
-        *(improvement_table(rows) if rows else ["No pair has finished runs under both labels yet."]),
+        *(improvement_table(rows, args.min_seeds) if rows else ["No pair has finished runs under both labels yet."]),
         "",
     ]
     if has_table1:
@@ -696,6 +705,12 @@ def _argv_for_page(args: argparse.Namespace) -> list[str]:
         argv += ["--ship", args.ship]
     if args.pairs:
         argv += ["--pairs", *(f"{first}:{second}" for first, second in args.pairs)]
+    if args.envs:
+        argv += ["--envs", *args.envs]
+    defaults = build_parser()
+    for name in ("seed", "reps", "min_seeds"):  # the settings that change the page, where not the default
+        if getattr(args, name) != defaults.get_default(name):
+            argv += [f"--{name.replace('_', '-')}", str(getattr(args, name))]
     return argv
 
 

@@ -133,6 +133,7 @@ def test_a_pair_under_another_setting_and_asked_for_pairs_are_compared(runs, tmp
     for pair in ("bepal vs tarmac", "bepal-paper vs tarmac-paper", "tarmac-masked vs tarmac-paper"):
         assert f"| {pair} | pp | 2 + 2 |" in text
     assert "bepal-paper vs tarmac-masked" not in text and "tarmac-masked vs tarmac |" not in text
+    assert text.count("| too few seeds to judge (< 3) |") == 3  # 2 + 2 seeds: intervals, but no verdict
     assert "| bepal-paper | paper | pp |" in text and text.count("| 17.65 |") == 2  # bepal, bepal-paper
     assert text.split("| bepal-paper vs tarmac-paper |")[1].split("\n")[0].count("21.50") == 1  # the paper's gap
     assert text.split("| tarmac-masked | zoo |")[1].split("\n")[0].endswith("| - |")  # a variant: no paper value
@@ -146,9 +147,13 @@ def test_a_pair_under_another_setting_and_asked_for_pairs_are_compared(runs, tmp
     variants = tmp_path / "variants"  # a page of labelled runs only (the paper protocol's): no Table 1 layout
     for label in ("tarmac-paper", "bepal-paper"):
         shutil.copytree(root / label, variants / "runs" / label)
-    assert benchmark_table.main(["-f", str(variants / "runs"), "-o", str(variants / "b.md"), *argv[4:]]) == 0
-    assert "| bepal-paper vs tarmac-paper | pp | 2 + 2 |" in (variants / "b.md").read_text()
-    assert "Table 1 layout" not in (variants / "b.md").read_text() and not (variants / "table1.csv").exists()
+    argv = ["-f", str(variants / "runs"), "-o", str(variants / "b.md"), *argv[4:], "--min-seeds", "2"]
+    assert benchmark_table.main(argv) == 0
+    text = (variants / "b.md").read_text()
+    row = text.split("| bepal-paper vs tarmac-paper | pp | 2 + 2 |")[1].split("\n")[0]
+    assert row.endswith(("| not resolved by these seeds |", "| bepal-paper better |", "| tarmac-paper better |"))
+    assert "--reps 200 --min-seeds 2`" in text  # the rebuild command keeps the settings that change the page
+    assert "Table 1 layout" not in text and not (variants / "table1.csv").exists()
 
 
 def test_bad_arguments_give_one_line(tmp_path, capsys):
