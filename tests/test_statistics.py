@@ -44,3 +44,23 @@ def test_advantage_comes_with_an_interval_signed_for_the_metric():
     point, low, high = statistics.advantage_interval(fast, slow, higher_is_better=False, reps=500)
     assert point == pytest.approx(12.0) and 10.0 <= low < 12.0 < high <= 14.0
     assert statistics.advantage_interval(fast, slow, higher_is_better=True, reps=500)[0] == pytest.approx(-12.0)
+
+
+def test_the_fast_metrics_are_rliables_and_give_its_intervals():
+    from rliable import metrics
+
+    rng = np.random.default_rng(0)
+    for case in range(200):  # continuous values and many ties, 1-8 runs, 1-2 tasks
+        shape_x, shape_y = (rng.integers(1, 9), 1 + case % 2), (rng.integers(1, 9), 1 + case % 2)
+        x = rng.integers(0, 4, shape_x).astype(float) if case % 3 else rng.normal(size=shape_x)
+        y = rng.integers(0, 4, shape_y).astype(float) if case % 3 else rng.normal(size=shape_y)
+        assert statistics.aggregate_iqm(x) == pytest.approx(metrics.aggregate_iqm(x), abs=1e-12)
+        assert statistics.probability_of_improvement_metric(x, y) == pytest.approx(
+            metrics.probability_of_improvement(x, y), abs=1e-12
+        )
+    x, y = np.array([20.1, 23.5, 21.0, 22.2]), np.array([22.0, 21.5, 24.0])
+    _, theirs = statistics.bootstrap({"x,y": (-x[:, None], -y[:, None])}, metrics.probability_of_improvement, 500, 3)
+    ours = statistics.probability_of_improvement(x, y, higher_is_better=False, reps=500, seed=3)
+    assert ours[1:] == tuple(theirs["x,y"][:, 0])
+    _, theirs = statistics.bootstrap({"x": x[:, None]}, metrics.aggregate_iqm, 500, 3)
+    assert statistics.interval_estimates({"x": x}, reps=500, seed=3)["x"]["iqm"][1:] == pytest.approx(tuple(theirs["x"]))

@@ -40,6 +40,25 @@ def bootstrap(
         np.random.set_state(saved)
 
 
+# rliable's metrics, computed the same way without scipy's per-call overhead: the bootstrap calls them once per
+# replication (20,000 by default), where scipy's trim_mean and mannwhitneyu took ~85 % of a page's statistics time.
+# tests/test_statistics.py checks them against rliable's.
+def aggregate_iqm(scores: np.ndarray) -> float:
+    """rliable's ``aggregate_iqm``: the 25 % trimmed mean of all the values (scipy's ``trim_mean``, axis None)."""
+    values = np.sort(np.asarray(scores, dtype=float), axis=None)
+    cut = int(0.25 * values.size)
+    return float(np.mean(values[cut : values.size - cut]))
+
+
+def probability_of_improvement_metric(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
+    """rliable's ``probability_of_improvement`` of (runs x tasks) scores: per task the Mann-Whitney U of X over Y
+    divided by the number of pairs (ties count half), averaged over tasks."""
+    x, y = np.asarray(scores_x, dtype=float), np.asarray(scores_y, dtype=float)
+    greater = (x[:, None, :] > y[None, :, :]).mean(axis=(0, 1))
+    ties = (x[:, None, :] == y[None, :, :]).mean(axis=(0, 1))
+    return float(np.mean(greater + 0.5 * ties))
+
+
 def interval_estimates(
     scores: dict[str, np.ndarray], reps: int, seed: int = 0
 ) -> dict[str, dict[str, tuple[float, float, float]]]:
@@ -48,7 +67,7 @@ def interval_estimates(
     _, metrics = _rliable()
 
     def aggregates(x: np.ndarray) -> np.ndarray:
-        return np.array([metrics.aggregate_mean(x), metrics.aggregate_iqm(x)])
+        return np.array([metrics.aggregate_mean(x), aggregate_iqm(x)])
 
     matrices = {name: np.asarray(values, dtype=float)[:, None] for name, values in scores.items()}
     points, intervals = bootstrap(matrices, aggregates, reps, seed)
@@ -71,8 +90,7 @@ def probability_of_improvement(
     x: np.ndarray, y: np.ndarray, higher_is_better: bool, reps: int, seed: int = 0
 ) -> tuple[float, float, float]:
     """P(a seed of X scores better than a seed of Y) with its 95 % stratified-bootstrap interval (rliable)."""
-    _, metrics = _rliable()
-    points, intervals = bootstrap(_signed_pair(x, y, higher_is_better), metrics.probability_of_improvement, reps, seed)
+    points, intervals = bootstrap(_signed_pair(x, y, higher_is_better), probability_of_improvement_metric, reps, seed)
     return float(points["x,y"]), float(intervals["x,y"][0, 0]), float(intervals["x,y"][1, 0])
 
 
