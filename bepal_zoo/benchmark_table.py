@@ -13,15 +13,16 @@ without replaying what has not changed.
 
 A run's score is its mean of the env's metric over the episodes; over seeds the page gives the mean and
 the interquartile mean (IQM) with 95 % stratified-bootstrap intervals (rliable; with 3 seeds the IQM
-equals the mean, and an interval from 3 values is wide: read it as such), and for each Table 1 pair
-(BEPAL-Broadcast vs TarMAC, BEPAL-GraphComm vs MAGIC), for the same pair under a shared label suffix
-(``bepal-paper`` vs ``tarmac-paper``) and for each ``--pairs FIRST:SECOND``, the first's advantage and the
-probability that it improves on the second, P(X > Y) over seeds, each with its interval. Writes ``-o``
-(Markdown), and into ``--out-dir``: ``scores.csv`` (a row per run), ``table1.md`` / ``table1.csv`` (the
-paper's layout, its values beside ours; when a run holds a Table 1 algorithm under its own name),
-``curves.png`` (Figure 2 style: per env, the IQM over seeds of every evaluation with a bootstrap band; runs of
-another protocol in ``curves_<protocol>.png``) and, with ``--transfer-from ENV``, ``table3.md`` / ``.csv``
-(that env's models played on ``--transfer-to``).
+equals the mean, and an interval from 3 values covers less than its nominal 95 %: read it as such), and for
+each Table 1 pair (BEPAL-Broadcast vs TarMAC, BEPAL-GraphComm vs MAGIC), for the same pair under a shared
+label suffix (``bepal-paper`` vs ``tarmac-paper``) and for each ``--pairs FIRST:SECOND``, the first's advantage
+and the probability that it improves on the second, P(X > Y) over seeds, each with its interval, and the exact
+permutation test's p of the two means, on which the verdict rests (``--alpha``, ``--min-seeds``). Writes ``-o``
+(Markdown), and into ``--out-dir``: ``scores.csv`` (a row per run), ``improvements.csv`` (a row per
+comparison), ``table1.md`` / ``table1.csv`` (the paper's layout, its values beside ours; when a run holds a
+Table 1 algorithm under its own name), ``curves.png`` (Figure 2 style: per env, the IQM over seeds of every
+evaluation with a bootstrap band; runs of another protocol in ``curves_<protocol>.png``) and, with
+``--transfer-from ENV``, ``table3.md`` / ``.csv`` (that env's models played on ``--transfer-to``).
 """
 
 from __future__ import annotations
@@ -51,7 +52,15 @@ from bepal_zoo.common.run_folder import atomic_open, compact_model, read_status
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.utils import run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
-from bepal_zoo.analysis.statistics import advantage_interval, interval_estimates, iqm_curve, probability_of_improvement
+from bepal_zoo.analysis.statistics import (
+    advantage_interval,
+    format_interval,
+    format_value,
+    interval_estimates,
+    iqm_curve,
+    permutation_p_value,
+    probability_of_improvement,
+)
 from bepal_zoo.analysis.transfer import sensor_kwargs
 
 #: the paper's Table 1: {algo: {env id: value}} (steps to capture, success rate, RWARE reward)
@@ -195,16 +204,8 @@ def _steps(n: int) -> str:
     return f"{n / 1e6:.3g}M" if n >= 1e6 else f"{n / 1e3:.3g}k"
 
 
-def _fmt(value: float | None, digits: int) -> str:
-    return "-" if value is None or not np.isfinite(value) else f"{value:.{digits}f}"
-
-
 def _digits(env: str) -> int:
     return 2 if get_spec(env).game.score[0] == "steps_to_capture" else 3
-
-
-def _ci(stat: tuple[float, float, float], digits: int) -> str:
-    return f"{_fmt(stat[0], digits)} [{_fmt(stat[1], digits)}, {_fmt(stat[2], digits)}]"
 
 
 @dataclass
@@ -268,8 +269,8 @@ def runs_table(cells: list[Cell]) -> list[str]:
         lines.append(
             f"| {c.label} | {c.protocol} | {c.env} | {'/'.join(steps)} | {len(c.runs)} "
             f"| {metric} | "
-            f"{_ci(c.stats['stochastic']['iqm'], d)} | {_ci(c.stats['stochastic']['mean'], d)} | "
-            f"{_ci(c.stats['greedy']['iqm'], d)} | {_fmt(paper, d) if paper is not None else '-'} |"
+            f"{format_interval(c.stats['stochastic']['iqm'], d)} | {format_interval(c.stats['stochastic']['mean'], d)} | "
+            f"{format_interval(c.stats['greedy']['iqm'], d)} | {format_value(paper, d) if paper is not None else '-'} |"
         )
     return lines
 
@@ -301,7 +302,7 @@ def comparison_pairs(cells: list[Cell], extra: list[tuple[str, str]] | None = No
 
 def improvements(cells: list[Cell], reps: int, extra_pairs: list[tuple[str, str]] | None = None) -> list[dict[str, Any]]:
     """Per compared pair (:func:`comparison_pairs`) and env with both: the first's mean advantage and its
-    probability of improvement over the second, with intervals."""
+    probability of improvement over the second, with intervals, and the permutation test's p."""
     by_key = {(c.label, c.env): c for c in cells}
     out = []
     for first, second in comparison_pairs(cells, extra_pairs):
@@ -323,31 +324,59 @@ def improvements(cells: list[Cell], reps: int, extra_pairs: list[tuple[str, str]
                     "advantage": advantage_interval(x, y, higher, reps),
                     "paper_advantage": paper,
                     "poi": probability_of_improvement(x, y, higher, reps),
+                    "p": permutation_p_value(x, y),
                     "seeds": (len(x), len(y)),
                 }
             )
     return out
 
 
-def improvement_table(rows: list[dict[str, Any]], min_seeds: int = 3) -> list[str]:
-    """The comparison rows; a verdict only where both sides have ``min_seeds`` seeds (a bootstrap over fewer
-    cannot see a side's spread: one seed against three reads P = 1.00 [1.00, 1.00] from one lucky run)."""
+def verdict(row: dict[str, Any], min_seeds: int = 3, alpha: float = 0.1) -> str:
+    """A side is called better where both have ``min_seeds`` seeds and the exact permutation test of their means
+    gives p <= ``alpha`` (two-sided: the chance of such a call between equal methods is at most ``alpha``). The
+    bootstrap interval of P is no test: 3 + 3 seeds with one overlap read P = 0.89 [0.56, 1.00] at p = 0.20."""
+    if min(row["seeds"]) < min_seeds:
+        return f"too few seeds to judge (< {min_seeds})"
+    if row["p"] > alpha:
+        return "not resolved by these seeds"
+    return f"{row['first'] if row['advantage'][0] > 0 else row['second']} better"
+
+
+def improvement_records(
+    rows: list[dict[str, Any]], min_seeds: int = 3, alpha: float = 0.1
+) -> tuple[list[str], list[list[Any]]]:
+    """The comparison rows as ``improvements.csv``'s header and rows."""
+    header = ["first", "second", "env", "seeds_first", "seeds_second", "advantage", "advantage_ci_low"]
+    header += ["advantage_ci_high", "paper_advantage", "p_improvement", "p_improvement_ci_low", "p_improvement_ci_high"]
+    header += ["permutation_p", "verdict"]
+    records = [
+        [
+            r["first"],
+            r["second"],
+            r["env"],
+            *r["seeds"],
+            *r["advantage"],
+            r["paper_advantage"],
+            *r["poi"],
+            r["p"],
+            verdict(r, min_seeds, alpha),
+        ]
+        for r in rows
+    ]
+    return header, records
+
+
+def improvement_table(rows: list[dict[str, Any]], min_seeds: int = 3, alpha: float = 0.1) -> list[str]:
     lines = [
-        "| pair | env | seeds | advantage [95 % CI] | advantage (paper) | P(first better) [95 % CI] | verdict |",
-        "|---|---|---|---|---|---|---|",
+        "| pair | env | seeds | advantage [95 % CI] | advantage (paper) | P(first better) [95 % CI] | p | verdict |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         d = _digits(row["env"])
-        p, low, high = row["poi"]
-        verdict = "not resolved by these seeds"
-        if min(row["seeds"]) < min_seeds:
-            verdict = f"too few seeds to judge (< {min_seeds})"
-        elif low > 0.5 or high < 0.5:
-            verdict = f"{row['first'] if low > 0.5 else row['second']} better"
         lines.append(
             f"| {row['first']} vs {row['second']} | {row['env']} | {row['seeds'][0]} + {row['seeds'][1]} "
-            f"| {_ci(row['advantage'], d)} | "
-            f"{_fmt(row['paper_advantage'], d)} | {p:.2f} [{low:.2f}, {high:.2f}] | {verdict} |"
+            f"| {format_interval(row['advantage'], d)} | {format_value(row['paper_advantage'], d)} "
+            f"| {format_interval(row['poi'], 2)} | {row['p']:.2f} | {verdict(row, min_seeds, alpha)} |"
         )
     return lines
 
@@ -366,11 +395,11 @@ def table1(cells: list[Cell], rows: list[dict[str, Any]]) -> tuple[list[str], li
                 d, paper = _digits(env), PAPER_TABLE1[algo].get(env)
                 cell = by_key.get((algo, env))
                 if cell is None:
-                    line.append(f"n/a ({_fmt(paper, d)})")
+                    line.append(f"n/a ({format_value(paper, d)})")
                     records.append([ALGO_LABELS[algo], env, "", "", "", "", 0, paper])
                     continue
                 iqm, mean = cell.stats["stochastic"]["iqm"], cell.stats["stochastic"]["mean"]
-                line.append(f"{_ci(iqm, d)} ({_fmt(paper, d)})")
+                line.append(f"{format_interval(iqm, d)} ({format_value(paper, d)})")
                 records.append([ALGO_LABELS[algo], env, mean[0], iqm[0], iqm[1], iqm[2], len(cell.runs), paper])
             md.append(f"| {ALGO_LABELS[algo]} | " + " | ".join(line) + " |")
         line = []
@@ -380,30 +409,26 @@ def table1(cells: list[Cell], rows: list[dict[str, Any]]) -> tuple[list[str], li
                 line.append("n/a")
                 continue
             d = _digits(env)
-            line.append(f"{_fmt(row['advantage'][0], d)} ({_fmt(row['paper_advantage'], d)}), P = {row['poi'][0]:.2f}")
-            records.append(
-                [
-                    f"Improvement ({ALGO_LABELS[bepal]})",
-                    env,
-                    row["advantage"][0],
-                    "",
-                    row["poi"][1],
-                    row["poi"][2],
-                    min(row["seeds"]),
-                    row["paper_advantage"],
-                ]
-            )
+            advantage, paper = format_value(row["advantage"][0], d), format_value(row["paper_advantage"], d)
+            line.append(f"{advantage} ({paper}), P = {row['poi'][0]:.2f}")
         md.append("| *Improvement* | " + " | ".join(line) + " |")
     return md, records
 
 
 def transfer_table(
-    runs: list[Run], source: str, targets: list[str], n_episodes: int, reps: int, progress: Callable[[str], None] = print
+    runs: list[Run],
+    source: str,
+    targets: list[str],
+    n_episodes: int,
+    reps: int,
+    progress: Callable[[str], None] = print,
+    seed: int = EVAL_SEED,
 ) -> tuple[list[str], list[list[Any]]]:
     """Table 3: the ``source`` env's models of every label played on each of ``targets``."""
     labels = sorted({r.label for r in runs if r.env == source}, key=lambda name: (_rank(ALGO_LABELS, name), name))
     md = [f"| trained on {source}, played on | " + " | ".join(targets) + " |", "|---|" + "---|" * len(targets)]
-    md.append("| paper (BEPAL-Broadcast, Transfer) | " + " | ".join(_fmt(PAPER_TABLE3.get(t), 2) for t in targets) + " |")
+    paper = [format_value(PAPER_TABLE3.get(target), 2) for target in targets]
+    md.append("| paper (BEPAL-Broadcast, Transfer) | " + " | ".join(paper) + " |")
     records: list[list[Any]] = []
     for label in labels:
         members = [r for r in runs if r.env == source and r.label == label]
@@ -413,9 +438,9 @@ def transfer_table(
             values = []
             for run in members:
                 progress(f"transfer evaluation of {run.folder} on {target}")
-                values.append(float(fresh_evaluation(run, target, n_episodes, False)[metric].mean()))
+                values.append(float(fresh_evaluation(run, target, n_episodes, False, seed)[metric].mean()))
             stat = interval_estimates({"s": np.asarray(values)}, reps)["s"]["iqm"]
-            line.append(_ci(stat, 2))
+            line.append(format_interval(stat, 2))
             records.append([label, source, target, stat[0], stat[1], stat[2], len(values), PAPER_TABLE3.get(target)])
         md.append(f"| {label} ({len(members)} seeds) | " + " | ".join(line) + " |")
     return md, records
@@ -499,10 +524,11 @@ def zoo_table(zoo: str, n_episodes: int, seed: int = EVAL_SEED, cells: list[Cell
         sampled = fresh_evaluation(run, run.env, n_episodes, False, seed)[metric]
         greedy = fresh_evaluation(run, run.env, n_episodes, True, seed)[metric]
         cell = by_key.get((run.algo, run.env))
-        interval = f"{_ci(cell.stats['stochastic']['iqm'], d)} ({len(cell.runs)} seeds)" if cell else "-"
+        interval = f"{format_interval(cell.stats['stochastic']['iqm'], d)} ({len(cell.runs)} seeds)" if cell else "-"
         lines.append(
             f"| {run.algo} | {run.env} | {_steps(run.n_timesteps)} | {run.seed} | {metric} | "
-            f"{_fmt(sampled.mean(), d)} ± {_fmt(sampled.std(), d)} | {_fmt(greedy.mean(), d)} | {interval} |"
+            f"{format_value(sampled.mean(), d)} ± {format_value(sampled.std(), d)} | {format_value(greedy.mean(), d)} "
+            f"| {interval} |"
         )
     return lines
 
@@ -562,7 +588,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--transfer-from", default=None, help="env whose models are also played on --transfer-to (Table 3)")
     parser.add_argument("--transfer-to", nargs="+", default=["pp", "pp-obstacles", "pp-moving", "pp-large"])
     parser.add_argument("-o", "--output", default="benchmark.md", help="the Markdown page")
-    parser.add_argument("--out-dir", default=None, help="scores.csv, table1.*, table3.*, curves.png (default: next to -o)")
+    parser.add_argument(
+        "--out-dir", default=None, help="scores.csv, improvements.csv, table1.*, table3.*, curves.png (default: next to -o)"
+    )
     parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads")
     parser.add_argument("--ship", default=None, metavar="ZOO", help="copy each median seed into ZOO (bepal-trained-agents)")
     parser.add_argument(
@@ -570,6 +598,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=3,
         help="seeds an (algo, env) needs to be shipped, and each side of a comparison to get a verdict",
+    )
+    parser.add_argument(
+        "--alpha",
+        type=float,
+        default=0.1,
+        help="the permutation test's p at or below which a comparison's verdict names a side",
     )
     parser.add_argument(
         "--pairs",
@@ -585,8 +619,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        if args.n_episodes < 1:
-            raise ValueError(f"--n-episodes must be >= 1, got {args.n_episodes}")
+        for name, value in (("--n-episodes", args.n_episodes), ("--reps", args.reps), ("--min-seeds", args.min_seeds)):
+            if value < 1:  # checked before the evaluations, which take minutes
+                raise ValueError(f"{name} must be >= 1, got {value}")
+        if not 0.0 < args.alpha < 1.0:
+            raise ValueError(f"--alpha must be between 0 and 1, got {args.alpha}")
         for env in [*(args.envs or []), *([args.transfer_from] if args.transfer_from else []), *args.transfer_to]:
             get_spec(env)
         set_num_threads(args.num_threads)
@@ -617,6 +654,7 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
     if has_table1:
         columns = ["method", "env", "mean", "iqm", "iqm_ci_low", "iqm_ci_high", "seeds", "paper"]
         write_table(out_dir, "table1", t1_md, columns, t1_rows)
+    write_csv(os.path.join(out_dir, "improvements.csv"), *improvement_records(rows, args.min_seeds, args.alpha))
     write_csv(
         os.path.join(out_dir, "scores.csv"),
         ["label", "algo", "env", "seed", "env_steps", "stochastic", "greedy", "folder"],
@@ -649,8 +687,10 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         "Zoo agents scored as the paper reports them and as rliable advises. Every row: the final models of",
         f"its seeds, each played afresh on {args.n_episodes} episodes of games no run trained or evaluated on",
         f"(seed {args.seed:,}), sampled actions unless marked greedy. Over seeds: IQM and mean with 95 %",
-        "stratified-bootstrap intervals (rliable). With 3 seeds the IQM is the mean and the intervals are",
-        "crude. The paper column is the paper's value at its own budget (20.8M env-steps on Predator-Prey).",
+        "stratified-bootstrap intervals (rliable). With 3 seeds the IQM is the mean, and the intervals cover",
+        "less than their nominal 95 % (a 3-seed mean's about 75 %, a difference of two about 80 %, in simulation);",
+        "with one seed they are undefined (-). The paper column is the paper's value at its own budget (20.8M",
+        "env-steps on Predator-Prey).",
         "Predator-Prey: steps to capture, lower is better (40 = never; 80 on pp-large). Rebuild with",
         "`python -m bepal_zoo.benchmark_table " + " ".join(_argv_for_page(args)) + "`.",
         "",
@@ -665,10 +705,16 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         "so that positive favours the first, with a 95 % bootstrap interval (seeds resampled independently).",
         "P(first better): rliable's probability of improvement, the share of (seed of the first, seed of the",
         "second) pairs in which the first scores better, ties counting half (3 + 3 seeds: 9 pairs), with its",
-        'stratified-bootstrap interval; "not resolved" means that interval holds 0.5. Each interval holds for',
-        "its own comparison; none is corrected for the number of comparisons on the page.",
+        "stratified-bootstrap interval. p: the exact permutation test of the two means (two-sided); with 3 + 3",
+        "seeds its smallest value is 0.10, every seed of one ahead of every seed of the other. The verdict calls",
+        f"a side better where p <= {args.alpha:g} and both have {args.min_seeds}+ seeds; between two equal methods",
+        f"that happens at most {args.alpha:.0%} of the time, per comparison (none is corrected for their number).",
         "",
-        *(improvement_table(rows, args.min_seeds) if rows else ["No pair has finished runs under both labels yet."]),
+        *(
+            improvement_table(rows, args.min_seeds, args.alpha)
+            if rows
+            else ["No pair has finished runs under both labels yet."]
+        ),
         "",
     ]
     if has_table1:
@@ -681,7 +727,9 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         progress(f"Shipped into {args.ship}: {', '.join(shipped) or 'nothing (no algo and env with enough seeds)'}")
         write_zoo_readme(args.ship, zoo_table(args.ship, args.n_episodes, args.seed, cells), args.n_episodes, args.seed)
     if args.transfer_from:
-        t3_md, t3_rows = transfer_table(runs, args.transfer_from, args.transfer_to, args.n_episodes, args.reps, progress)
+        t3_md, t3_rows = transfer_table(
+            runs, args.transfer_from, args.transfer_to, args.n_episodes, args.reps, progress, args.seed
+        )
         header = ["label", "trained_on", "played_on", "iqm", "iqm_ci_low", "iqm_ci_high", "seeds", "paper"]
         write_table(out_dir, "table3", t3_md, header, t3_rows)
         lines += [
@@ -708,7 +756,7 @@ def _argv_for_page(args: argparse.Namespace) -> list[str]:
     if args.envs:
         argv += ["--envs", *args.envs]
     defaults = build_parser()
-    for name in ("seed", "reps", "min_seeds"):  # the settings that change the page, where not the default
+    for name in ("seed", "reps", "min_seeds", "alpha"):  # the settings that change the page, where not the default
         if getattr(args, name) != defaults.get_default(name):
             argv += [f"--{name.replace('_', '-')}", str(getattr(args, name))]
     return argv

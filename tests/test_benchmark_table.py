@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from bepal_zoo import benchmark_table
+from bepal_zoo.analysis import statistics
 from bepal_zoo.common import run_folder
 from bepal_zoo.enjoy import enjoy
 from bepal_zoo.train import train
@@ -73,7 +74,13 @@ def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, t
     assert all(1 <= float(r["stochastic"]) <= 40 and 1 <= float(r["greedy"]) <= 40 for r in rows)
     with open(tmp_path / "table1.csv") as file:
         methods = [r["method"] for r in csv.DictReader(file)]
-    assert {"BEPAL-Broadcast", "TarMAC", "Improvement (BEPAL-Broadcast)"} <= set(methods)
+    assert {"BEPAL-Broadcast", "TarMAC"} <= set(methods)
+    with open(tmp_path / "improvements.csv") as file:
+        (pair,) = [r for r in csv.DictReader(file) if r["env"] == "pp"]
+    assert (pair["first"], pair["second"], pair["seeds_first"], pair["paper_advantage"]) == ("bepal", "tarmac", "2", "21.5")
+    assert float(pair["advantage_ci_low"]) <= float(pair["advantage"]) <= float(pair["advantage_ci_high"])
+    assert 0.0 <= float(pair["p_improvement_ci_low"]) <= float(pair["p_improvement"]) <= float(pair["p_improvement_ci_high"])
+    assert pair["verdict"] == "too few seeds to judge (< 3)"
     assert "| tarmac (2 seeds) |" in (tmp_path / "table3.md").read_text()
     assert os.path.getsize(tmp_path / "curves.png") > 5000
 
@@ -161,3 +168,18 @@ def test_bad_arguments_give_one_line(tmp_path, capsys):
     assert "No folder" in capsys.readouterr().err
     assert benchmark_table.main(["-f", str(tmp_path), "--envs", "pp-huge"]) == 2
     assert "pp-huge" in capsys.readouterr().err
+    assert benchmark_table.main(["-f", str(tmp_path), "--reps", "0"]) == 2
+    assert "--reps must be >= 1, got 0" in capsys.readouterr().err
+    assert benchmark_table.main(["-f", str(tmp_path), "--alpha", "1.5"]) == 2
+    assert "--alpha must be between 0 and 1, got 1.5" in capsys.readouterr().err
+
+
+def test_a_verdict_needs_the_seeds_and_the_permutation_test_and_names_the_side_ahead():
+    row = {"first": "bepal", "second": "tarmac", "seeds": (3, 3), "advantage": (2.0, 1.0, 3.0), "p": 0.10}
+    assert benchmark_table.verdict(row) == "bepal better"  # every seed ahead: p = 0.10, the least 3 + 3 allow
+    assert benchmark_table.verdict({**row, "advantage": (-2.0, -3.0, -1.0)}) == "tarmac better"
+    assert benchmark_table.verdict({**row, "p": 0.2}) == "not resolved by these seeds"  # one overlap
+    assert benchmark_table.verdict({**row, "seeds": (1, 3), "p": 0.0}) == "too few seeds to judge (< 3)"
+    assert benchmark_table.verdict(row, alpha=0.05) == "not resolved by these seeds"
+    fast, slow = [18.0, 19.0, 20.0], [30.0, 31.0, 32.0]
+    assert benchmark_table.verdict({**row, "p": statistics.permutation_p_value(fast, slow)}) == "bepal better"

@@ -64,3 +64,34 @@ def test_the_fast_metrics_are_rliables_and_give_its_intervals():
     assert ours[1:] == tuple(theirs["x,y"][:, 0])
     _, theirs = statistics.bootstrap({"x": x[:, None]}, metrics.aggregate_iqm, 500, 3)
     assert statistics.interval_estimates({"x": x}, reps=500, seed=3)["x"]["iqm"][1:] == pytest.approx(tuple(theirs["x"]))
+
+
+def test_the_permutation_test_is_exact_and_two_sided():
+    from scipy.stats import permutation_test
+
+    assert statistics.permutation_p_value([18.0, 19.0, 20.0], [30.0, 31.0, 32.0]) == pytest.approx(0.1)  # 2 of 20
+    assert statistics.permutation_p_value([1.0, 2.0, 4.5], [4.0, 5.0, 6.0]) == pytest.approx(0.2)
+    rng = np.random.default_rng(1)
+    for n, m in ((3, 3), (4, 5), (2, 6)):
+        x, y = rng.normal(size=n), rng.normal(0.8, size=m)
+
+        def distance(a, b):
+            return abs(a.mean() - b.mean())
+
+        theirs = permutation_test((x, y), distance, permutation_type="independent", alternative="greater", n_resamples=np.inf)
+        theirs = theirs.pvalue
+        assert statistics.permutation_p_value(x, y) == pytest.approx(theirs)
+
+
+def test_bad_scores_are_refused_and_one_seed_has_no_interval():
+    for bad in ([], [1.0, float("nan")], [[1.0, 2.0]]):
+        with pytest.raises(ValueError, match="scores of 'a' must be a non-empty list of finite numbers"):
+            statistics.interval_estimates({"a": bad}, reps=100)
+    with pytest.raises(ValueError, match=r"reps \(bootstrap replications\) must be >= 1, got 0"):
+        statistics.interval_estimates({"a": [1.0, 2.0]}, reps=0)
+    point, low, high = statistics.interval_estimates({"a": [20.0]}, reps=100)["a"]["iqm"]
+    assert point == 20.0 and np.isnan(low) and np.isnan(high)
+    advantage = statistics.advantage_interval(np.array([20.0]), np.array([30.0, 31.0]), False, reps=100)
+    assert advantage[0] == pytest.approx(10.5) and np.isnan(advantage[1])
+    together = statistics.interval_estimates({"a": [1.0, 5.0, 2.0], "b": [3.0, 9.0, 4.0, 8.0]}, reps=300, seed=4)
+    assert together["b"] == statistics.interval_estimates({"b": [3.0, 9.0, 4.0, 8.0]}, reps=300, seed=4)["b"]

@@ -1,13 +1,18 @@
 """Statistics over seeds, as rliable computes them: IQM and mean with 95 % stratified-bootstrap intervals, the
-probability of improvement, a difference of means, a per-step IQM curve, and any statistic of several groups.
+probability of improvement, a difference of means, a per-step IQM curve and any statistic of several groups,
+plus an exact permutation test of a difference of means.
 
-Every function takes ``reps`` (bootstrap replications) and a ``seed``; the same seed gives the same interval
-whatever ran before (see :func:`bootstrap`). Scores are 1-D arrays, a value per seed (run).
+Every interval function takes ``reps`` (bootstrap replications) and a ``seed``; the same seed gives the same
+interval whatever ran before (see :func:`bootstrap`). Scores are 1-D arrays of finite values, one per seed
+(run). Percentile-bootstrap intervals over a few seeds cover less than their nominal 95 %: for a mean of
+normal scores about 75 % with 3 seeds, 83 % with 5, 91 % with 10 (a difference of two means: 80, 87, 92 %);
+with one seed they are undefined (NaN).
 """
 
 from __future__ import annotations
 
-import warnings
+import itertools
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -18,36 +23,69 @@ def _rliable() -> tuple[Any, Any]:
     try:
         from rliable import library, metrics
     except ImportError as error:
-        raise ImportError(f"bepal_zoo.benchmark_table needs rliable: pip install -e '.[benchmark]' ({error})") from error
-    # rliable 1.2 hands arch a RandomState the deprecated way; the warning is theirs
-    warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+        raise ImportError(f"bepal_zoo.analysis.statistics needs rliable: pip install -e '.[benchmark]' ({error})") from error
     return library, metrics
+
+
+def format_value(value: float | None, digits: int) -> str:
+    """``value`` to ``digits`` decimals; "-" for a missing or undefined one (None, NaN: a one-seed interval)."""
+    return "-" if value is None or not np.isfinite(value) else f"{value + 0.0:.{digits}f}"  # + 0.0: no "-0.00"
+
+
+def format_interval(stat: tuple[float, float, float], digits: int) -> str:
+    """``(point, low, high)`` as "point [low, high]"."""
+    return f"{format_value(stat[0], digits)} [{format_value(stat[1], digits)}, {format_value(stat[2], digits)}]"
+
+
+def check_scores(name: str, values: Any) -> np.ndarray:
+    """``values`` as a 1-D float array, or a ValueError naming ``name`` unless it is non-empty and finite."""
+    array = np.asarray(values, dtype=float)
+    if array.ndim != 1 or array.size == 0 or not np.isfinite(array).all():
+        raise ValueError(f"scores of {name!r} must be a non-empty list of finite numbers (one per seed), got {array.tolist()}")
+    return array
 
 
 def bootstrap(
     scores: dict[str, Any], func: Callable[..., np.ndarray], reps: int, seed: int = 0
 ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """``rliable.library.get_interval_estimates`` (95 %, percentile), reproducible: the same ``seed`` gives the
-    same intervals whatever ran before. rliable 1.2's stratified bootstraps draw their resampling indices from
-    NumPy's global generator (``np.random.choice`` in ``update_indices``) and leave the ``random_state`` they
-    are given unused, so the global generator is seeded here and put back as it was afterwards."""
+    """``rliable.library.get_interval_estimates`` (95 %, percentile) for each key of ``scores``, reproducible: the
+    same ``seed`` gives a key the same interval whatever ran before and whichever keys come with it. rliable 1.2's
+    stratified bootstraps draw their resampling indices from NumPy's global generator (``np.random.choice`` in
+    ``update_indices``; the ``random_state`` they take is not used for them), so the global generator is seeded
+    here for each key and put back as it was afterwards."""
+    if reps < 1:
+        raise ValueError(f"reps (bootstrap replications) must be >= 1, got {reps}")
     rly, _ = _rliable()
+    points, intervals = {}, {}
     saved = np.random.get_state()
-    np.random.seed(seed)
     try:
-        return rly.get_interval_estimates(scores, func, reps=reps, random_state=np.random.RandomState(seed))
+        for key, value in scores.items():
+            np.random.seed(seed)
+            point, interval = rly.get_interval_estimates({key: value}, func, reps=reps)
+            points[key], intervals[key] = point[key], interval[key]
     finally:
         np.random.set_state(saved)
+    return points, intervals
+
+
+def _undefined_below_two_seeds(stat: tuple[float, float, float], *groups: np.ndarray) -> tuple[float, float, float]:
+    """A bootstrap over one seed has nothing to resample: its interval is a point, which would read as certainty."""
+    return stat if min(len(group) for group in groups) >= 2 else (stat[0], float("nan"), float("nan"))
 
 
 # rliable's metrics, computed the same way without scipy's per-call overhead: the bootstrap calls them once per
 # replication (20,000 by default), where scipy's trim_mean and mannwhitneyu took ~85 % of a page's statistics time.
 # tests/test_statistics.py checks them against rliable's.
-def aggregate_iqm(scores: np.ndarray) -> float:
-    """rliable's ``aggregate_iqm``: the 25 % trimmed mean of all the values (scipy's ``trim_mean``, axis None)."""
-    values = np.sort(np.asarray(scores, dtype=float), axis=None)
-    cut = int(0.25 * values.size)
-    return float(np.mean(values[cut : values.size - cut]))
+def aggregate_iqm(scores: np.ndarray, axis: int | None = None) -> Any:
+    """rliable's ``aggregate_iqm``: the 25 % trimmed mean of all the values (scipy's ``trim_mean``, axis None), or
+    along ``axis``."""
+    values = np.sort(np.asarray(scores, dtype=float), axis=axis)
+    if axis is None:
+        cut = int(0.25 * values.size)
+        return float(np.mean(values[cut : values.size - cut]))
+    n = values.shape[axis]
+    cut = int(0.25 * n)
+    return np.mean(np.take(values, np.arange(cut, n - cut), axis=axis), axis=axis)
 
 
 def probability_of_improvement_metric(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
@@ -69,11 +107,13 @@ def interval_estimates(
     def aggregates(x: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_mean(x), aggregate_iqm(x)])
 
-    matrices = {name: np.asarray(values, dtype=float)[:, None] for name, values in scores.items()}
+    matrices = {name: check_scores(name, values)[:, None] for name, values in scores.items()}
     points, intervals = bootstrap(matrices, aggregates, reps, seed)
     return {
         name: {
-            stat: (float(points[name][i]), float(intervals[name][0, i]), float(intervals[name][1, i]))
+            stat: _undefined_below_two_seeds(
+                (float(points[name][i]), float(intervals[name][0, i]), float(intervals[name][1, i])), matrices[name]
+            )
             for i, stat in enumerate(("mean", "iqm"))
         }
         for name in matrices
@@ -83,15 +123,17 @@ def interval_estimates(
 def _signed_pair(x: np.ndarray, y: np.ndarray, higher_is_better: bool) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """X and Y as rliable's (runs x 1) matrices, negated where lower is better, so that higher favours X."""
     sign = 1.0 if higher_is_better else -1.0
-    return {"x,y": (sign * np.asarray(x, float)[:, None], sign * np.asarray(y, float)[:, None])}
+    return {"x,y": (sign * check_scores("x", x)[:, None], sign * check_scores("y", y)[:, None])}
 
 
 def probability_of_improvement(
     x: np.ndarray, y: np.ndarray, higher_is_better: bool, reps: int, seed: int = 0
 ) -> tuple[float, float, float]:
     """P(a seed of X scores better than a seed of Y) with its 95 % stratified-bootstrap interval (rliable)."""
-    points, intervals = bootstrap(_signed_pair(x, y, higher_is_better), probability_of_improvement_metric, reps, seed)
-    return float(points["x,y"]), float(intervals["x,y"][0, 0]), float(intervals["x,y"][1, 0])
+    pair = _signed_pair(x, y, higher_is_better)
+    points, intervals = bootstrap(pair, probability_of_improvement_metric, reps, seed)
+    stat = float(points["x,y"]), float(intervals["x,y"][0, 0]), float(intervals["x,y"][1, 0])
+    return _undefined_below_two_seeds(stat, *pair["x,y"])
 
 
 def advantage_interval(
@@ -99,18 +141,37 @@ def advantage_interval(
 ) -> tuple[float, float, float]:
     """Mean of X minus mean of Y, signed so that positive favours X, with its 95 % bootstrap interval
     (rliable, seeds of X and Y resampled independently)."""
-    points, intervals = bootstrap(
-        _signed_pair(x, y, higher_is_better), lambda a, b: np.array([a.mean() - b.mean()]), reps, seed
-    )
-    return float(points["x,y"][0]), float(intervals["x,y"][0, 0]), float(intervals["x,y"][1, 0])
+    pair = _signed_pair(x, y, higher_is_better)
+    points, intervals = bootstrap(pair, lambda a, b: np.array([a.mean() - b.mean()]), reps, seed)
+    stat = float(points["x,y"][0]) + 0.0, float(intervals["x,y"][0, 0]) + 0.0, float(intervals["x,y"][1, 0]) + 0.0
+    return _undefined_below_two_seeds(stat, *pair["x,y"])
+
+
+def permutation_p_value(x: np.ndarray, y: np.ndarray, seed: int = 0, max_splits: int = 200_000) -> float:
+    """Two-sided exact permutation test of mean(X) = mean(Y): the share of the ways to split the pooled seeds
+    into groups of X's and Y's sizes whose difference of means is at least as large as the observed one (a
+    20,000-split Monte Carlo estimate where there are more than ``max_splits`` ways). With 3 + 3 seeds there
+    are 20 splits, so the smallest p is 0.10: every seed of one ahead of every seed of the other."""
+    x, y = check_scores("x", x), check_scores("y", y)
+    pooled, n = np.concatenate([x, y]), len(x)
+    observed = abs(x.mean() - y.mean())
+    if math.comb(len(pooled), n) <= max_splits:
+        members = np.array(list(itertools.combinations(range(len(pooled)), n)))
+    else:
+        rng = np.random.default_rng(seed)
+        members = np.argsort(rng.random((20_000, len(pooled))), axis=1)[:, :n]
+    in_x = np.zeros((len(members), len(pooled)), dtype=bool)
+    np.put_along_axis(in_x, members, True, axis=1)
+    sums = in_x @ pooled
+    diffs = np.abs(sums / n - (pooled.sum() - sums) / (len(pooled) - n))
+    return float(np.mean(diffs >= observed - 1e-12 * max(1.0, observed)))
 
 
 def iqm_curve(values: np.ndarray, reps: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """IQM over seeds at every evaluation, with a 95 % bootstrap band; ``values`` (n_seeds, n_evaluations)."""
-    from scipy.stats import trim_mean
 
-    def per_step(x: np.ndarray) -> np.ndarray:  # x: (n_seeds, 1, n_evaluations); rliable's aggregate_iqm per step
-        return trim_mean(x[:, 0, :], proportiontocut=0.25, axis=0)
+    def per_step(x: np.ndarray) -> np.ndarray:  # x: (n_seeds, 1, n_evaluations); aggregate_iqm of each step
+        return aggregate_iqm(x[:, 0, :], axis=0)
 
     points, intervals = bootstrap({"c": np.asarray(values, float)[:, None, :]}, per_step, reps, seed)
     return points["c"], intervals["c"][0], intervals["c"][1]

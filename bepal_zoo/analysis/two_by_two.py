@@ -1,7 +1,8 @@
 """A 2x2 of run labels from a benchmark page's ``scores.csv``: two methods (a baseline and a treatment, e.g.
 ``tarmac`` and ``bepal``) under two settings (e.g. the authors' attention masking and the project's), with
-each cell's IQM, both methods' setting effects, both settings' treatment effects and their interaction, all
-with 95 % bootstrap intervals over seeds (rliable; seeds of each cell resampled independently).
+each cell's mean over seeds, both methods' setting effects, both settings' treatment effects and their
+interaction, all with 95 % bootstrap intervals over seeds (rliable; the cells are separate runs, so the
+seeds of each are resampled independently), and each effect's exact permutation-test p.
 
 python -m bepal_zoo.analysis.two_by_two docs/results/paper-protocol/scores.csv \\
     --cells tarmac-paper bepal-paper tarmac-paper-masked bepal-paper-masked \\
@@ -9,8 +10,11 @@ python -m bepal_zoo.analysis.two_by_two docs/results/paper-protocol/scores.csv \
 
 ``--cells``: the baseline and the treatment under the first setting, then under the second. An effect
 "X vs Y" is X's mean minus Y's, signed so that positive favours X (fewer steps to capture on Predator-Prey);
-P is the probability that a seed of X scores better than a seed of Y. The interaction is how much more the
-treatment gains under the second setting than under the first.
+P is the probability that a seed of X scores better than a seed of Y, p the permutation test's (two-sided).
+The interaction is how much more the treatment gains under the second setting than under the first; on a
+bounded score (40 steps to capture means never) a baseline near the bound has less room to change, so an
+interaction there may come from the scale as much as from the methods. Intervals over 3 seeds cover less
+than their nominal 95 % (see bepal_zoo.analysis.statistics).
 """
 
 from __future__ import annotations
@@ -24,7 +28,15 @@ from typing import Any
 import numpy as np
 
 from bepal_envs import get_spec
-from bepal_zoo.analysis.statistics import advantage_interval, bootstrap, interval_estimates, probability_of_improvement
+from bepal_zoo.analysis.statistics import (
+    advantage_interval,
+    bootstrap,
+    check_scores,
+    format_interval,
+    interval_estimates,
+    permutation_p_value,
+    probability_of_improvement,
+)
 from bepal_zoo.common.run_folder import atomic_open
 
 
@@ -32,9 +44,17 @@ def read_scores(path: str, mode: str = "stochastic") -> dict[tuple[str, str], np
     """``{(label, env): scores}`` (a value per seed) from a ``scores.csv`` written by ``bepal_zoo.benchmark_table``."""
     scores: dict[tuple[str, str], list[float]] = {}
     with open(path, newline="") as file:
-        for row in csv.DictReader(file):
-            scores.setdefault((row["label"], row["env"]), []).append(float(row[mode]))
-    return {key: np.asarray(values) for key, values in scores.items()}
+        reader = csv.DictReader(file)
+        missing = [column for column in ("label", "env", mode) if column not in (reader.fieldnames or [])]
+        if missing:
+            raise ValueError(f"{path} has no column {', '.join(missing)}; it has: {', '.join(reader.fieldnames or [])}")
+        for number, row in enumerate(reader, 2):
+            try:
+                scores.setdefault((row["label"], row["env"]), []).append(float(row[mode]))
+            except ValueError:
+                where = f"{path} line {number} ({row['label']} on {row['env']})"
+                raise ValueError(f"{where}: {mode} {row[mode]!r} is not a number") from None
+    return {key: check_scores(f"{key[0]} on {key[1]}", values) for key, values in scores.items()}
 
 
 def interaction_interval(
@@ -46,13 +66,11 @@ def interaction_interval(
     def interaction(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
         return np.array([sign * ((d.mean() - c.mean()) - (b.mean() - a.mean()))])
 
-    groups = {"abcd": tuple(np.asarray(cell, float)[:, None] for cell in cells)}
+    groups = {"abcd": tuple(check_scores(name, cell)[:, None] for name, cell in zip("ABCD", cells, strict=True))}
     points, intervals = bootstrap(groups, interaction, reps, seed)
-    return float(points["abcd"][0]), float(intervals["abcd"][0, 0]), float(intervals["abcd"][1, 0])
-
-
-def _ci(stat: tuple[float, float, float], digits: int) -> str:
-    return f"{stat[0]:.{digits}f} [{stat[1]:.{digits}f}, {stat[2]:.{digits}f}]"
+    if min(len(cell) for cell in cells) < 2:  # nothing to resample in a one-seed cell
+        return float(points["abcd"][0]) + 0.0, float("nan"), float("nan")
+    return float(points["abcd"][0]) + 0.0, float(intervals["abcd"][0, 0]) + 0.0, float(intervals["abcd"][1, 0]) + 0.0
 
 
 def two_by_two(
@@ -62,6 +80,7 @@ def two_by_two(
     rows: list[str],
     columns: list[str],
     reps: int,
+    min_seeds: int = 3,
 ) -> list[str]:
     """The Markdown table of one env; ``labels`` = [A, B, C, D] (see the module docstring)."""
     missing = [label for label in labels if (label, env) not in scores]
@@ -70,25 +89,30 @@ def two_by_two(
     metric, higher = get_spec(env).game.score
     digits = 2 if metric == "steps_to_capture" else 3
     a, b, c, d = (scores[label, env] for label in labels)
+    few = min(len(cell) for cell in (a, b, c, d)) < min_seeds
 
-    def iqm(label: str) -> str:
+    def mean(label: str) -> str:
         values = scores[label, env]
-        return f"{_ci(interval_estimates({'x': values}, reps)['x']['iqm'], digits)} ({len(values)} seeds)"
+        seeds = f"{len(values)} seed{'s' if len(values) > 1 else ''}"
+        return f"{format_interval(interval_estimates({'x': values}, reps)['x']['mean'], digits)} ({seeds})"
 
     def effect(first: np.ndarray, second: np.ndarray) -> str:
+        if few:
+            return f"too few seeds (< {min_seeds})"
         advantage = advantage_interval(first, second, bool(higher), reps)
-        p, low, high = probability_of_improvement(first, second, bool(higher), reps)
-        return f"{_ci(advantage, digits)}, P = {p:.2f} [{low:.2f}, {high:.2f}]"
+        improvement = probability_of_improvement(first, second, bool(higher), reps)
+        p = permutation_p_value(first, second)
+        return f"{format_interval(advantage, digits)}, P = {format_interval(improvement, 2)}, p = {p:.2f}"
 
     A, B, C, D = labels
-    header = f"| {env}: {metric}, IQM [95 % CI] | {columns[0]} | {columns[1]} | {columns[1]} vs {columns[0]} |"
+    interaction = "too few seeds" if few else format_interval(interaction_interval([a, b, c, d], bool(higher), reps), digits)
+    header = f"| {env}: {metric}, mean [95 % CI] | {columns[0]} | {columns[1]} | {columns[1]} vs {columns[0]} |"
     return [
         header,
         "|---|---|---|---|",
-        f"| {rows[0]} | `{A}`: {iqm(A)} | `{C}`: {iqm(C)} | {effect(c, a)} |",
-        f"| {rows[1]} | `{B}`: {iqm(B)} | `{D}`: {iqm(D)} | {effect(d, b)} |",
-        f"| {rows[1]} vs {rows[0]} | {effect(b, a)} | {effect(d, c)} "
-        f"| interaction: {_ci(interaction_interval([a, b, c, d], bool(higher), reps), digits)} |",
+        f"| {rows[0]} | `{A}`: {mean(A)} | `{C}`: {mean(C)} | {effect(c, a)} |",
+        f"| {rows[1]} | `{B}`: {mean(B)} | `{D}`: {mean(D)} | {effect(d, b)} |",
+        f"| {rows[1]} vs {rows[0]} | {effect(b, a)} | {effect(d, c)} | interaction: {interaction} |",
     ]
 
 
@@ -105,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--envs", nargs="+", default=None, help="env ids (default: every env with all four cells)")
     parser.add_argument("--mode", choices=("stochastic", "greedy"), default="stochastic", help="which fresh scores")
     parser.add_argument("--reps", type=int, default=20_000, help="bootstrap replications")
+    parser.add_argument("--min-seeds", type=int, default=3, help="seeds each cell needs for its effects to be given")
     parser.add_argument("-o", "--output", default=None, help="write the tables here (Markdown) instead of stdout")
     return parser
 
@@ -112,11 +137,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if len(set(args.cells)) < 4:
+            raise ValueError(f"--cells needs four different labels, got {' '.join(args.cells)}")
+        if args.reps < 1 or args.min_seeds < 1:
+            raise ValueError(f"--reps and --min-seeds must be >= 1, got {args.reps} and {args.min_seeds}")
         if not os.path.isfile(args.scores):
             raise FileNotFoundError(f"No scores file {args.scores!r} (benchmark_table writes scores.csv in --out-dir)")
         scores = read_scores(args.scores, args.mode)
         rows = args.rows or args.cells[:2]
-        columns = args.columns or [f"{args.cells[0]}, {args.cells[1]}", f"{args.cells[2]}, {args.cells[3]}"]
+        columns = args.columns or ["first setting", "second setting"]
         envs = args.envs or [
             env for env in dict.fromkeys(env for _, env in scores) if all((c, env) in scores for c in args.cells)
         ]
@@ -124,14 +153,14 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"No env has scores for all of {', '.join(args.cells)} (in the file: {_known(scores)})")
         lines: list[str] = []
         for env in envs:
-            lines += [*two_by_two(scores, env, args.cells, rows, columns, args.reps), ""]
+            lines += [*two_by_two(scores, env, args.cells, rows, columns, args.reps, args.min_seeds), ""]
         text = "\n".join(lines)
         if args.output:
             with atomic_open(args.output, "w") as file:
                 file.write(text)
         else:
             print(text)
-    except (ValueError, FileNotFoundError, KeyError) as error:
+    except (ValueError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     return 0
