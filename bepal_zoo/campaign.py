@@ -144,16 +144,31 @@ def read_plan(path: str, log_folder: str | None = None) -> Plan:
     for index, entry in enumerate(raw["runs"]):
         _check_keys(f"run {index} of {path}", entry, RUN_KEYS)
         run = {**defaults, **entry}
+        for where, mapping in (("defaults", defaults), (f"run {index}", entry)):
+            if not isinstance(mapping.get("hyperparams") or {}, dict):
+                raise ValueError(f"hyperparams of {where} of {path} must be a mapping, got {mapping['hyperparams']!r}")
+        # a run's hyperparams add to (and override) the defaults' instead of replacing them
+        run["hyperparams"] = {**(defaults.get("hyperparams") or {}), **(entry.get("hyperparams") or {})}
         for key in ("algo", "env"):
             if key not in run:
                 raise ValueError(f"run {index} of {path} has no {key!r}")
+        seeds = run["seeds"]
+        if not isinstance(seeds, list) or not seeds or not all(isinstance(seed, int) for seed in seeds):
+            raise ValueError(
+                f"seeds of run {index} of {path} must be a non-empty list of integers, e.g. [1, 2, 3], got {seeds!r}"
+            )
+        for key in ("n_timesteps", "save_freq", "eval_freq", "eval_episodes", "num_threads"):
+            if not (isinstance(run[key], int) or (key == "n_timesteps" and run[key] is None)):
+                raise ValueError(f"{key} of run {index} of {path} must be an integer, got {run[key]!r}")
         if run["algo"] not in ALGOS:
             raise choice_error(f"algo of run {index}", run["algo"], ALGOS)
         get_spec(run["env"])  # an unknown env id fails with the valid ones
         if run["protocol"] not in PROTOCOLS:
             raise choice_error(f"protocol of run {index}", run["protocol"], PROTOCOLS)
         label = str(run.get("label") or run["algo"])
-        for seed in run["seeds"]:
+        if "/" in label or label.startswith("."):  # a label names a folder under the log folder
+            raise ValueError(f"label of run {index} of {path} must be a plain folder name, got {label!r}")
+        for seed in seeds:
             jobs.append(
                 Job(
                     algo=run["algo"],
@@ -175,7 +190,7 @@ def read_plan(path: str, log_folder: str | None = None) -> Plan:
     if duplicates:
         raise ValueError(f"plan {path} lists these runs twice (give one a 'label'): {', '.join(duplicates)}")
     pack = raw.get("pack_folder")
-    return Plan(name, root, os.path.abspath(pack) if pack else None, jobs)
+    return Plan(name, root, os.path.abspath(os.path.expanduser(pack)) if pack else None, jobs)
 
 
 # ------------------------------------------------------------------------------------------ progress
@@ -244,9 +259,9 @@ def _die_with_parent() -> None:
 
 def start(job: Job) -> subprocess.Popen:
     os.makedirs(job.folder, exist_ok=True)
-    log = open(os.path.join(job.folder, "train.log"), "a")
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.Popen(job.command(), stdout=log, stderr=subprocess.STDOUT, env=env, preexec_fn=_die_with_parent)
+    with open(os.path.join(job.folder, "train.log"), "a") as log:  # the child keeps its own descriptor
+        return subprocess.Popen(job.command(), stdout=log, stderr=subprocess.STDOUT, env=env, preexec_fn=_die_with_parent)
 
 
 def _tail(path: str, n: int = 5) -> str:
@@ -282,36 +297,39 @@ def run_campaign(plan: Plan, n_jobs: int = 2, poll_s: float = 2.0, report_every_
             process.wait()
         raise SystemExit(128 + signum)
 
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
-    while pending or running:
-        changed = False  # a run started or ended: the table is rewritten at once, else every TABLE_EVERY_S
-        while pending and len(running) < n_jobs:
-            job = pending.pop(0)
-            running[job.name] = (job, start(job))
-            states[job.name], changed = "running", True
-        time.sleep(poll_s)
-        for name, (job, process) in list(running.items()):
-            if process.poll() is None:
-                continue
-            del running[name]
-            changed = True
-            if process.returncode == 0 and job_progress(job)["finished"]:
-                states[name] = "finished"
-                print(f"{name}: finished", flush=True)
-            else:
-                states[name] = "failed"
-                print(
-                    f"{name}: failed (exit {process.returncode}), {job.folder}/train.log ends:\n"
-                    f"{_tail(os.path.join(job.folder, 'train.log'))}",
-                    flush=True,
-                )
-        report = time.time() - last_report >= report_every_s or not (pending or running)
-        if changed or report or time.time() - last_table >= TABLE_EVERY_S:  # reading every run's files costs I/O
-            table, last_table = write_status_table(plan, states), time.time()
-        if report:
-            print(table, flush=True)
-            last_report = time.time()
+    previous = {signum: signal.signal(signum, stop) for signum in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        while pending or running:
+            changed = False  # a run started or ended: the table is rewritten at once, else every TABLE_EVERY_S
+            while pending and len(running) < n_jobs:
+                job = pending.pop(0)
+                running[job.name] = (job, start(job))
+                states[job.name], changed = "running", True
+            time.sleep(poll_s)
+            for name, (job, process) in list(running.items()):
+                if process.poll() is None:
+                    continue
+                del running[name]
+                changed = True
+                if process.returncode == 0 and job_progress(job)["finished"]:
+                    states[name] = "finished"
+                    print(f"{name}: finished", flush=True)
+                else:
+                    states[name] = "failed"
+                    print(
+                        f"{name}: failed (exit {process.returncode}), {job.folder}/train.log ends:\n"
+                        f"{_tail(os.path.join(job.folder, 'train.log'))}",
+                        flush=True,
+                    )
+            report = time.time() - last_report >= report_every_s or not (pending or running)
+            if changed or report or time.time() - last_table >= TABLE_EVERY_S:  # reading every run's files costs I/O
+                table, last_table = write_status_table(plan, states), time.time()
+            if report:
+                print(table, flush=True)
+                last_report = time.time()
+    finally:  # an in-process caller (a test, a notebook) gets its own handlers back
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     return states
 
 
@@ -408,7 +426,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--log-folder", default=None, help="root of the run folders (default: the plan's)")
     parser.add_argument("--report-every", type=float, default=300.0, help="seconds between printed status tables")
     action = parser.add_mutually_exclusive_group()
-    action.add_argument("--status", action="store_true", help="print the status table and exit")
+    action.add_argument(
+        "--status", action="store_true", help="print the status table and exit (restores packed runs first, as training does)"
+    )
     action.add_argument("--pack", action="store_true", help="copy final models / latest checkpoints to the pack folder")
     action.add_argument("--dry-run", action="store_true", help="print each run's training command and exit")
     return parser

@@ -111,6 +111,11 @@ def test_finished_runs_are_not_retrained_changed_ones_are_refused_and_packs_rest
         ([{"algo": "bepal", "env": "pp", "lr": 1}], "Unknown key in run 0"),
         ([{"algo": "bepal", "env": "pp"}, {"algo": "bepal", "env": "pp"}], "lists these runs twice"),
         ([{"env": "pp"}], "has no 'algo'"),
+        ([{"algo": "bepal", "env": "pp", "seeds": 3}], "seeds of run 0 of"),
+        ([{"algo": "bepal", "env": "pp", "seeds": []}], "must be a non-empty list of integers"),
+        ([{"algo": "bepal", "env": "pp", "n_timesteps": "2e6"}], "n_timesteps of run 0 of"),
+        ([{"algo": "bepal", "env": "pp", "hyperparams": [1]}], "hyperparams of run 0 of"),
+        ([{"algo": "bepal", "env": "pp", "label": "../x"}], "must be a plain folder name, got '../x'"),
     ],
 )
 def test_bad_plans_fail_with_one_line_naming_the_problem(tmp_path, runs, message, capsys):
@@ -129,13 +134,14 @@ def test_plan_hyperparams_reach_train_unchanged(tmp_path, capsys):
     )
     command = plan.jobs[0].command()
     items = command[command.index("--hyperparams") + 1 :]
-    assert parse_key_values(items) == hyperparams
+    assert parse_key_values(items) == {**TINY, **hyperparams}  # a run's hyperparams add to the defaults'
+    assert TINY and "learning_rate" not in TINY
     assert command[command.index("--protocol") + 1] == "paper"
     plan_path = write_plan(tmp_path, [{"algo": "bepal", "env": "pp", "hyperparams": hyperparams}])
     assert campaign.main([plan_path, "--dry-run"]) == 0
     printed = shlex.split(capsys.readouterr().out.splitlines()[0])  # the printed command, as a shell reads it
     assert printed[:3] == ["python", "-m", "bepal_zoo.train"]
-    assert parse_key_values(printed[printed.index("--hyperparams") + 1 :]) == hyperparams
+    assert parse_key_values(printed[printed.index("--hyperparams") + 1 :]) == {**TINY, **hyperparams}
     with pytest.raises(ValueError, match="Unknown protocol of run 0 'authors'"):
         campaign.read_plan(write_plan(tmp_path, [{"algo": "bepal", "env": "pp", "protocol": "authors"}]))
 
