@@ -173,8 +173,14 @@ def fresh_evaluation(
     cache: dict[str, Any] = {}
     if os.path.isfile(cache_path):
         with open(cache_path) as file:
-            cache = json.load(file)
-    key = f"{eval_env}|{'greedy' if deterministic else 'stochastic'}|{n_episodes}|{seed}|{n_envs}|{_policy_hash(run.model)}"
+            try:
+                cache = json.load(file)
+            except json.JSONDecodeError as error:
+                raise ValueError(
+                    f"{cache_path} is not valid JSON ({error}): delete it to play the evaluations again"
+                ) from None
+    setting = f"{eval_env}|{'greedy' if deterministic else 'stochastic'}|{n_episodes}|{seed}|{n_envs}|"
+    key = setting + _policy_hash(run.model)
     if key not in cache:
         model = BEPAL.load(run.model, device="cpu")
         kwargs = sensor_kwargs(run.env, run_env_kwargs(run.folder, run.env), eval_env)
@@ -185,7 +191,7 @@ def fresh_evaluation(
             results = evaluate_team_policy(cast(CommActorCriticPolicy, model.policy), env, n_episodes, deterministic)
         finally:
             env.close()
-        cache = {k: v for k, v in cache.items() if not k.startswith(f"{eval_env}|{key.split('|')[1]}|")}  # stale ones
+        cache = {k: v for k, v in cache.items() if not k.startswith(setting)}  # the same setting of an older model
         cache[key] = {name: np.round(values, 5).tolist() for name, values in results.items()}
         with atomic_open(cache_path, "w") as file:
             json.dump(cache, file)
@@ -446,6 +452,13 @@ def transfer_table(
     return md, records
 
 
+def _unique_steps(steps: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A curve with each evaluation step once (the last of a step evaluated twice), so seeds line up."""
+    _, last = np.unique(steps[::-1], return_index=True)
+    keep = np.sort(len(steps) - 1 - last)
+    return steps[keep], values[keep]
+
+
 def plot_curves(cells: list[Cell], path: str, reps: int) -> None:
     """Figure 2 style: per env, each label's IQM over seeds of every evaluation, 95 % bootstrap band."""
     import matplotlib
@@ -461,10 +474,12 @@ def plot_curves(cells: list[Cell], path: str, reps: int) -> None:
     for ax, env in zip(axes[0], envs, strict=True):
         metric = get_spec(env).game.score[0]
         for cell in (c for c in cells if c.env == env):
-            curves = [read_curve(r.folder, metric) for r in cell.runs]
+            curves = [_unique_steps(*read_curve(r.folder, metric)) for r in cell.runs]
             steps = curves[0][0]
             for s, _ in curves[1:]:
                 steps = np.intersect1d(steps, s)
+            if not len(steps):
+                raise ValueError(f"{cell.label} on {env}: its seeds share no evaluation step ({cell.runs[0].folder}, ...)")
             values = np.stack([v[np.isin(s, steps)] for s, v in curves])
             point, low, high = iqm_curve(values, reps)
             name = ALGO_LABELS.get(cell.label, cell.label)

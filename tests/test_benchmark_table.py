@@ -1,6 +1,7 @@
 """The benchmark page: fresh evaluations of finished runs, rliable statistics, the paper's layouts."""
 
 import csv
+import json
 import os
 import shutil
 
@@ -183,3 +184,19 @@ def test_a_verdict_needs_the_seeds_and_the_permutation_test_and_names_the_side_a
     assert benchmark_table.verdict(row, alpha=0.05) == "not resolved by these seeds"
     fast, slow = [18.0, 19.0, 20.0], [30.0, 31.0, 32.0]
     assert benchmark_table.verdict({**row, "p": statistics.permutation_p_value(fast, slow)}) == "bepal better"
+
+
+def test_the_evaluation_cache_keeps_each_setting_and_names_a_broken_file(runs, tmp_path):
+    folder = tmp_path / "tarmac" / "pp_1"
+    shutil.copytree(runs / "tarmac" / "pp_1", folder)
+    (folder / "fresh_evaluations.json").unlink(missing_ok=True)
+    (run,) = benchmark_table.find_runs([str(tmp_path)])
+    four = benchmark_table.fresh_evaluation(run, "pp", 4, False)
+    benchmark_table.fresh_evaluation(run, "pp", 8, False)
+    cache = json.loads((folder / "fresh_evaluations.json").read_text())
+    assert sorted(key.split("|")[2] for key in cache) == ["4", "8"]  # another episode count is not stale
+    again = benchmark_table.fresh_evaluation(run, "pp", 4, False)  # from the cache
+    assert again["steps_to_capture"].tolist() == four["steps_to_capture"].tolist()
+    (folder / "fresh_evaluations.json").write_text("{not json")
+    with pytest.raises(ValueError, match=r"fresh_evaluations\.json is not valid JSON"):
+        benchmark_table.fresh_evaluation(run, "pp", 4, False)
