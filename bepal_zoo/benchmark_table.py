@@ -415,8 +415,8 @@ def table1(cells: list[Cell], rows: list[dict[str, Any]]) -> tuple[list[str], li
                 line.append("n/a")
                 continue
             d = _digits(env)
-            advantage, paper = format_value(row["advantage"][0], d), format_value(row["paper_advantage"], d)
-            line.append(f"{advantage} ({paper}), P = {row['poi'][0]:.2f}")
+            ours, theirs = format_value(row["advantage"][0], d), format_value(row["paper_advantage"], d)
+            line.append(f"{ours} ({theirs}), P = {row['poi'][0]:.2f}")
         md.append("| *Improvement* | " + " | ".join(line) + " |")
     return md, records
 

@@ -46,7 +46,7 @@ def check_scores(name: str, values: Any) -> np.ndarray:
 
 
 def bootstrap(
-    scores: dict[str, Any], func: Callable[..., np.ndarray], reps: int, seed: int = 0
+    scores: dict[str, Any], func: Callable[..., Any], reps: int, seed: int = 0
 ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """``rliable.library.get_interval_estimates`` (95 %, percentile) for each key of ``scores``, reproducible: the
     same ``seed`` gives a key the same interval whatever ran before and whichever keys come with it. rliable 1.2's
