@@ -232,7 +232,8 @@ class Cell:
     @property
     def paper(self) -> float | None:
         """The paper's Table 1 value for this row: its algo's, where the row is that algo with the settings
-        of a preset (the zoo's or the paper protocol's), not a variant of it."""
+        of a preset (the zoo's or the paper protocol's), not a variant of it. A row labelled as its algo counts
+        as the preset whatever its runs' ``--hyperparams`` (the label is the claim: label a variant otherwise)."""
         if self.label == self.algo or all(r.own_settings for r in self.runs):
             return PAPER_TABLE1.get(self.algo, {}).get(self.env)
         return None
