@@ -52,15 +52,7 @@ from bepal_zoo.common.run_folder import atomic_open, compact_model, read_status
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.utils import run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
-from bepal_zoo.analysis.statistics import (
-    advantage_interval,
-    format_interval,
-    format_value,
-    interval_estimates,
-    iqm_curve,
-    permutation_p_value,
-    probability_of_improvement,
-)
+from bepal_zoo.analysis.statistics import compare, format_interval, format_value, interval_estimates, iqm_curve, metric_digits
 from bepal_zoo.analysis.transfer import sensor_kwargs
 
 #: the paper's Table 1: {algo: {env id: value}} (steps to capture, success rate, RWARE reward)
@@ -211,7 +203,7 @@ def _steps(n: int) -> str:
 
 
 def _digits(env: str) -> int:
-    return 2 if get_spec(env).game.score[0] == "steps_to_capture" else 3
+    return metric_digits(get_spec(env).game.score[0])
 
 
 @dataclass
@@ -277,7 +269,7 @@ def runs_table(cells: list[Cell]) -> list[str]:
             f"| {c.label} | {c.protocol} | {c.env} | {'/'.join(steps)} | {len(c.runs)} "
             f"| {metric} | "
             f"{format_interval(c.stats['stochastic']['iqm'], d)} | {format_interval(c.stats['stochastic']['mean'], d)} | "
-            f"{format_interval(c.stats['greedy']['iqm'], d)} | {format_value(paper, d) if paper is not None else '-'} |"
+            f"{format_interval(c.stats['greedy']['iqm'], d)} | {format_value(paper, d)} |"
         )
     return lines
 
@@ -328,10 +320,8 @@ def improvements(cells: list[Cell], reps: int, extra_pairs: list[tuple[str, str]
                     "first": first,
                     "second": second,
                     "env": env,
-                    "advantage": advantage_interval(x, y, higher, reps),
+                    **compare(x, y, higher, reps),
                     "paper_advantage": paper,
-                    "poi": probability_of_improvement(x, y, higher, reps),
-                    "p": permutation_p_value(x, y),
                     "seeds": (len(x), len(y)),
                 }
             )

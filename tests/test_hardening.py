@@ -188,6 +188,11 @@ def files_under_final_names_load(folder: str) -> int:
     return models
 
 
+def checkpointed_steps(folder: str) -> int:
+    latest = run_folder.latest_checkpoint(folder)
+    return latest[0] if latest else 0
+
+
 def test_kill_9_at_random_moments_never_leaves_a_broken_file_under_a_final_name(tmp_path):
     folder = str(tmp_path / "run")
     command = [
@@ -201,8 +206,8 @@ def test_kill_9_at_random_moments_never_leaves_a_broken_file_under_a_final_name(
         process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         # Kill at a random moment after the run has made progress (a new checkpoint) rather than after a fixed
         # wall time: a fast machine would otherwise finish the run before the second kill.
-        reached = (run_folder.latest_checkpoint(folder) or (0, ""))[0]
-        while process.poll() is None and (run_folder.latest_checkpoint(folder) or (0, ""))[0] <= reached:
+        reached = checkpointed_steps(folder)
+        while process.poll() is None and checkpointed_steps(folder) <= reached:
             time.sleep(0.02)
         time.sleep(delays.uniform(0.0, 0.3))
         if process.poll() is not None:  # finished before this kill

@@ -27,6 +27,11 @@ def _rliable() -> tuple[Any, Any]:
     return library, metrics
 
 
+def metric_digits(metric: str) -> int:
+    """Decimals a score is printed with: 2 for steps to capture, 3 for rates and rewards."""
+    return 2 if metric == "steps_to_capture" else 3
+
+
 def format_value(value: float | None, digits: int) -> str:
     """``value`` to ``digits`` decimals; "-" for a missing or undefined one (None, NaN: a one-seed interval)."""
     return "-" if value is None or not np.isfinite(value) else f"{value + 0.0:.{digits}f}"  # + 0.0: no "-0.00"
@@ -68,9 +73,16 @@ def bootstrap(
     return points, intervals
 
 
-def _undefined_below_two_seeds(stat: tuple[float, float, float], *groups: np.ndarray) -> tuple[float, float, float]:
-    """A bootstrap over one seed has nothing to resample: its interval is a point, which would read as certainty."""
-    return stat if min(len(group) for group in groups) >= 2 else (stat[0], float("nan"), float("nan"))
+def interval_of(
+    points: dict[str, np.ndarray], intervals: dict[str, np.ndarray], key: str, *groups: np.ndarray, i: int = 0
+) -> tuple[float, float, float]:
+    """``(point, low, high)`` of statistic ``i`` of ``key`` from :func:`bootstrap`'s results; the interval is undefined
+    (NaN) where a group has one seed: a bootstrap over one seed has nothing to resample, and its interval would
+    be a point that reads as certainty."""
+    point = float(np.ravel(points[key])[i])
+    if min(len(group) for group in groups) < 2:
+        return point, float("nan"), float("nan")
+    return point, float(intervals[key][0, i]), float(intervals[key][1, i])
 
 
 # rliable's metrics, computed the same way without scipy's per-call overhead: the bootstrap calls them once per
@@ -110,12 +122,7 @@ def interval_estimates(
     matrices = {name: check_scores(name, values)[:, None] for name, values in scores.items()}
     points, intervals = bootstrap(matrices, aggregates, reps, seed)
     return {
-        name: {
-            stat: _undefined_below_two_seeds(
-                (float(points[name][i]), float(intervals[name][0, i]), float(intervals[name][1, i])), matrices[name]
-            )
-            for i, stat in enumerate(("mean", "iqm"))
-        }
+        name: {stat: interval_of(points, intervals, name, matrices[name], i=i) for i, stat in enumerate(("mean", "iqm"))}
         for name in matrices
     }
 
@@ -132,8 +139,7 @@ def probability_of_improvement(
     """P(a seed of X scores better than a seed of Y) with its 95 % stratified-bootstrap interval (rliable)."""
     pair = _signed_pair(x, y, higher_is_better)
     points, intervals = bootstrap(pair, probability_of_improvement_metric, reps, seed)
-    stat = float(points["x,y"]), float(intervals["x,y"][0, 0]), float(intervals["x,y"][1, 0])
-    return _undefined_below_two_seeds(stat, *pair["x,y"])
+    return interval_of(points, intervals, "x,y", *pair["x,y"])
 
 
 def advantage_interval(
@@ -143,8 +149,17 @@ def advantage_interval(
     (rliable, seeds of X and Y resampled independently)."""
     pair = _signed_pair(x, y, higher_is_better)
     points, intervals = bootstrap(pair, lambda a, b: np.array([a.mean() - b.mean()]), reps, seed)
-    stat = float(points["x,y"][0]) + 0.0, float(intervals["x,y"][0, 0]) + 0.0, float(intervals["x,y"][1, 0]) + 0.0
-    return _undefined_below_two_seeds(stat, *pair["x,y"])
+    return interval_of(points, intervals, "x,y", *pair["x,y"])
+
+
+def compare(x: np.ndarray, y: np.ndarray, higher_is_better: bool, reps: int) -> dict[str, Any]:
+    """X against Y: ``advantage`` (:func:`advantage_interval`), ``poi`` (:func:`probability_of_improvement`) and
+    ``p`` (:func:`permutation_p_value`)."""
+    return {
+        "advantage": advantage_interval(x, y, higher_is_better, reps),
+        "poi": probability_of_improvement(x, y, higher_is_better, reps),
+        "p": permutation_p_value(x, y),
+    }
 
 
 def permutation_p_value(x: np.ndarray, y: np.ndarray, seed: int = 0, max_splits: int = 200_000) -> float:

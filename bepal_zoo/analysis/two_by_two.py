@@ -29,13 +29,13 @@ import numpy as np
 
 from bepal_envs import get_spec
 from bepal_zoo.analysis.statistics import (
-    advantage_interval,
     bootstrap,
     check_scores,
+    compare,
     format_interval,
     interval_estimates,
-    permutation_p_value,
-    probability_of_improvement,
+    interval_of,
+    metric_digits,
 )
 from bepal_zoo.common.run_folder import atomic_open
 
@@ -68,9 +68,7 @@ def interaction_interval(
 
     groups = {"abcd": tuple(check_scores(name, cell)[:, None] for name, cell in zip("ABCD", cells, strict=True))}
     points, intervals = bootstrap(groups, interaction, reps, seed)
-    if min(len(cell) for cell in cells) < 2:  # nothing to resample in a one-seed cell
-        return float(points["abcd"][0]) + 0.0, float("nan"), float("nan")
-    return float(points["abcd"][0]) + 0.0, float(intervals["abcd"][0, 0]) + 0.0, float(intervals["abcd"][1, 0]) + 0.0
+    return interval_of(points, intervals, "abcd", *groups["abcd"])
 
 
 def two_by_two(
@@ -87,7 +85,7 @@ def two_by_two(
     if missing:
         raise ValueError(f"No scores for {', '.join(map(repr, missing))} on {env!r} (in the file: {_known(scores)})")
     metric, higher = get_spec(env).game.score
-    digits = 2 if metric == "steps_to_capture" else 3
+    digits = metric_digits(metric)
     a, b, c, d = (scores[label, env] for label in labels)
     few = min(len(cell) for cell in (a, b, c, d)) < min_seeds
 
@@ -99,10 +97,9 @@ def two_by_two(
     def effect(first: np.ndarray, second: np.ndarray) -> str:
         if few:
             return f"too few seeds (< {min_seeds})"
-        advantage = advantage_interval(first, second, bool(higher), reps)
-        improvement = probability_of_improvement(first, second, bool(higher), reps)
-        p = permutation_p_value(first, second)
-        return f"{format_interval(advantage, digits)}, P = {format_interval(improvement, 2)}, p = {p:.2f}"
+        result = compare(first, second, bool(higher), reps)
+        advantage, improvement = format_interval(result["advantage"], digits), format_interval(result["poi"], 2)
+        return f"{advantage}, P = {improvement}, p = {result['p']:.2f}"
 
     A, B, C, D = labels
     interaction = "too few seeds" if few else format_interval(interaction_interval([a, b, c, d], bool(higher), reps), digits)
