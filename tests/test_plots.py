@@ -1,8 +1,9 @@
 import os
 
 import numpy as np
+import pytest
 
-from bepal_zoo.plots.learning_curves import main, read_curve
+from bepal_zoo.plots.learning_curves import main, read_curve, running_mean
 from bepal_zoo.plots.summary import summary_rows
 
 
@@ -49,6 +50,27 @@ def test_learning_curve_reads_runs_and_writes_a_picture(tmp_path):
     base = ["-f", str(tmp_path), "--algos", "bepal", "--env", "pp", "--key", "success"]
     main([*base, "--level", "0.25", "untrained", "-o", str(levelled)])
     assert levelled.stat().st_size != out.stat().st_size
+
+
+def test_training_curve_of_a_progress_column_smoothed(tmp_path):
+    folder = tmp_path / "tarmac" / "pp_1"
+    os.makedirs(folder)
+    (folder / "progress.csv").write_text(
+        "time/total_timesteps,train/talk_rate,rollout/ep_success_mean\n100,,0.5\n200,0.2,0.5\n300,0.4,\n400,0.9,1.0\n"
+    )
+    steps, values = read_curve(str(folder), "train/talk_rate", "train")  # rows without the value are skipped
+    assert steps.tolist() == [200, 300, 400] and np.allclose(values, [0.2, 0.4, 0.9])
+    assert read_curve(str(folder), "success", "train")[1].tolist() == [0.5, 0.5, 1.0]
+    smooth_steps, smooth = running_mean(steps, values, 2)
+    assert smooth_steps.tolist() == [300, 400] and np.allclose(smooth, [0.3, 0.65])
+    with pytest.raises(ValueError, match=r"No column 'train/gate'.*train/talk_rate"):
+        read_curve(str(folder), "train/gate", "train")
+    with pytest.raises(ValueError, match="at least 1 row, got 0"):
+        running_mean(steps, values, 0)
+    out = tmp_path / "talk.png"
+    columns = ["--source", "train", "--key", "train/talk_rate", "--smooth", "2"]
+    main(["-f", str(tmp_path), "--algos", "tarmac", "--env", "pp", *columns, "-o", str(out)])
+    assert out.stat().st_size > 1000
 
 
 def test_summary_table(tmp_path):

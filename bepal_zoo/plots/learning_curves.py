@@ -4,9 +4,12 @@
     python -m bepal_zoo.plots.learning_curves --algos bepal tarmac --env rware --key deliveries_per_agent \
         --mark 3000000 "teacher removed" -o rware.png
     python -m bepal_zoo.plots.learning_curves --algos bepal tarmac --env grf-3v1 --key success --level 0.014 untrained
+    python -m bepal_zoo.plots.learning_curves --algos tarmac-paper bepal-paper --env pp --source train \
+        --key train/talk_rate --smooth 100 -o talk_rate.png
 
 Reads ``evaluations.npz`` of every ``<log_folder>/<algo>/<env>_<N>/`` run (``--source train`` reads
-``progress.csv`` and its ``rollout/ep_<key>_mean`` column instead).
+``progress.csv`` and its ``rollout/ep_<key>_mean`` column instead, or the column ``key`` itself when it names
+one, such as ``train/talk_rate``; ``--smooth N`` draws the running mean of N rows).
 """
 
 from __future__ import annotations
@@ -41,10 +44,23 @@ def read_curve(folder: str, key: str, source: str = "eval") -> tuple[np.ndarray,
             keys = ["r", "l", *(k for k in data.files if k not in ("timesteps", "results", "ep_lengths"))]
             raise ValueError(f"No metric {key!r} in {folder}/evaluations.npz; it has: {', '.join(keys)}")
         return data["timesteps"], data[name].mean(axis=1)
-    column = {"r": "rollout/ep_rew_mean", "l": "rollout/ep_len_mean"}.get(key, f"rollout/ep_{key}_mean")
+    column = {"r": "rollout/ep_rew_mean", "l": "rollout/ep_len_mean"}.get(key, key if "/" in key else f"rollout/ep_{key}_mean")
     with open(os.path.join(folder, "progress.csv")) as file:
-        rows = [r for r in csv.DictReader(file) if r.get(column)]
+        reader = csv.DictReader(file)
+        if column not in (reader.fieldnames or []):
+            raise ValueError(f"No column {column!r} in {folder}/progress.csv; it has: {', '.join(reader.fieldnames or [])}")
+        rows = [r for r in reader if r.get(column)]
     return np.array([float(r["time/total_timesteps"]) for r in rows]), np.array([float(r[column]) for r in rows])
+
+
+def running_mean(steps: np.ndarray, values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """The mean of each ``window`` consecutive values, at the last of their steps (per-update logs are noisy)."""
+    if window < 1:
+        raise ValueError(f"--smooth must be at least 1 row, got {window}")
+    if window == 1 or len(values) < window:
+        return steps, values
+    sums = np.cumsum(np.concatenate([[0.0], values]))
+    return steps[window - 1 :], (sums[window:] - sums[:-window]) / window
 
 
 def plot(
@@ -88,8 +104,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("-f", "--log-folder", default="logs")
     parser.add_argument("--algos", nargs="+", required=True)
     parser.add_argument("--env", required=True)
-    parser.add_argument("--key", default="r", help="r (team return), l, or an env metric such as success")
+    parser.add_argument(
+        "--key",
+        default="r",
+        help="r (team return), l, an env metric such as success, or (--source train) a progress.csv column "
+        "such as train/talk_rate",
+    )
     parser.add_argument("--source", choices=["eval", "train"], default="eval")
+    parser.add_argument("--smooth", type=int, default=1, metavar="N", help="draw the running mean of N rows (default 1: none)")
     parser.add_argument("-o", "--output", default="learning_curve.png")
     parser.add_argument("--mark", nargs=2, action="append", metavar=("STEPS", "LABEL"), default=[], help="a vertical line")
     parser.add_argument("--level", nargs=2, action="append", metavar=("VALUE", "LABEL"), default=[], help="a horizontal line")
@@ -99,7 +121,7 @@ def main(argv: list[str] | None = None) -> None:
         folders = run_folders(args.log_folder, algo, args.env)
         if not folders:
             raise FileNotFoundError(f"No runs of {algo} on {args.env} under {args.log_folder}")
-        curves[algo] = [read_curve(folder, args.key, args.source) for folder in folders]
+        curves[algo] = [running_mean(*read_curve(folder, args.key, args.source), args.smooth) for folder in folders]
     marks = [(float(steps), label) for steps, label in args.mark]
     levels = [(float(value), label) for value, label in args.level]
     plot(curves, args.key, args.env, args.output, marks, levels)
