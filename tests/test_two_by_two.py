@@ -85,9 +85,13 @@ def test_bad_input_is_one_line_naming_it(tmp_path, capsys):
     assert "must be a non-empty list of finite numbers" in error([str(bare), "--cells", *CELLS])
 
 
-def test_cells_with_too_few_seeds_give_no_effects(tmp_path, capsys):
+def test_a_cell_with_too_few_seeds_gives_no_effects_of_its_own(tmp_path, capsys):
     path = tmp_path / "scores.csv"
     write_scores(path, {**SCORES, "bepal-b": [20.0]})
     assert two_by_two.main([str(path), "--cells", *CELLS, "--reps", "200"]) == 0
-    out = capsys.readouterr().out
-    assert "`bepal-b`: 20.00 [-, -] (1 seed)" in out and "too few seeds (< 3)" in out and "P =" not in out
+    tarmac, bepal, versus = capsys.readouterr().out.splitlines()[2:5]
+    assert "`bepal-b`: 20.00 [-, -] (1 seed)" in bepal and bepal.endswith("| too few seeds (< 3) |")
+    assert versus.endswith("| too few seeds (< 3) | interaction: too few seeds |")
+    # the effects between cells that have their seeds are still given
+    assert tarmac.endswith(f"| {effect('tarmac-b', 'tarmac-a', 200)} |")
+    assert f"| {effect('bepal-a', 'tarmac-a', 200)} |" in versus

@@ -87,22 +87,26 @@ def two_by_two(
     metric, higher = get_spec(env).game.score
     digits = metric_digits(metric)
     a, b, c, d = (scores[label, env] for label in labels)
-    few = min(len(cell) for cell in (a, b, c, d)) < min_seeds
+
+    def few(*cells: np.ndarray) -> bool:
+        return min(len(cell) for cell in cells) < min_seeds
 
     def mean(label: str) -> str:
         values = scores[label, env]
         seeds = f"{len(values)} seed{'s' if len(values) > 1 else ''}"
         return f"{format_interval(interval_estimates({'x': values}, reps)['x']['mean'], digits)} ({seeds})"
 
-    def effect(first: np.ndarray, second: np.ndarray) -> str:
-        if few:
+    def effect(first: np.ndarray, second: np.ndarray) -> str:  # given when its own two cells have the seeds
+        if few(first, second):
             return f"too few seeds (< {min_seeds})"
         result = compare(first, second, bool(higher), reps)
         advantage, improvement = format_interval(result["advantage"], digits), format_interval(result["poi"], 2)
         return f"{advantage}, P = {improvement}, p = {result['p']:.2f}"
 
     A, B, C, D = labels
-    interaction = "too few seeds" if few else format_interval(interaction_interval([a, b, c, d], bool(higher), reps), digits)
+    interaction = (
+        "too few seeds" if few(a, b, c, d) else format_interval(interaction_interval([a, b, c, d], bool(higher), reps), digits)
+    )
     header = f"| {env}: {metric}, mean [95 % CI] | {columns[0]} | {columns[1]} | {columns[1]} vs {columns[0]} |"
     return [
         header,
