@@ -111,7 +111,8 @@ def test_actions_do_not_depend_on_belief_targets_or_teacher_data():
 
 def test_same_seed_same_run_and_different_seed_differs():
     def params(seed):
-        model = make_model(seed=seed, aux_coef=1.0, **PPO)
+        # with the grid decoder (its channels_last convolutions must be as reproducible as the rest)
+        model = make_model(seed=seed, aux_coef=1.0, grid_coef=1.0, env_kwargs={"belief_grid": True}, **PPO)
         model.learn(8 * 40 * 2)
         return th.cat([p.detach().flatten() for p in model.policy.parameters()])
 
