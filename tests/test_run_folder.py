@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bepal_zoo import BEPAL
-from bepal_zoo.common import run_folder
+from bepal_zoo.common import callbacks, run_folder
 from bepal_zoo.train import train
 
 TINY = ["--hyperparams", "n_envs:8", "batch_size:4", "--eval-episodes", "8", "--verbose", "0", "--num-threads", "1"]
@@ -137,3 +137,29 @@ def test_a_run_without_gradient_clipping_continues_from_its_checkpoint(tmp_path)
     train([*argv, "-n", "1280", *unclipped])  # continues from the 640 checkpoint, updates without clipping
     assert list(np.load(folder / "evaluations.npz")["timesteps"]) == [640, 1280]
     assert BEPAL.load(folder / "pp.zip").max_grad_norm is None  # saved as given: no clipping when trained on
+
+
+def test_status_is_rewritten_at_most_every_few_seconds_between_checkpoints(tmp_path, monkeypatch):
+    """A paper-protocol run ends a rollout every ~0.1 s: status.json (an fsync each) is not rewritten at each."""
+    clock = [1000.0]
+    monkeypatch.setattr(callbacks.time, "time", lambda: clock[0])
+    callback = callbacks.RunCheckpointCallback(0, str(tmp_path), n_timesteps=3200)
+    callback._on_training_start()
+    assert run_folder.read_status(str(tmp_path))["timesteps"] == 0
+    callback.num_timesteps, clock[0] = 640, clock[0] + 1.0
+    callback._on_rollout_end()
+    assert run_folder.read_status(str(tmp_path))["timesteps"] == 0  # 1 s after the last write: kept
+    callback.num_timesteps, clock[0] = 1280, clock[0] + callbacks.STATUS_EVERY_S
+    callback._on_rollout_end()
+    status = run_folder.read_status(str(tmp_path))
+    assert status["timesteps"] == 1280 and status["fps"] == round(1280 / (1.0 + callbacks.STATUS_EVERY_S), 1)
+    callback.num_timesteps, clock[0] = 1920, clock[0] + 1.0
+    callback.write_status(finished=True)  # the end of training writes at once
+    assert run_folder.read_status(str(tmp_path)) | {"updated": None} == {
+        "timesteps": 1920,
+        "n_timesteps": 3200,
+        "fps": round(1920 / (2.0 + callbacks.STATUS_EVERY_S), 1),
+        "updated": None,
+        "pid": os.getpid(),
+        "finished": True,
+    }

@@ -13,6 +13,10 @@ from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import evaluate_team_policy
 from bepal_zoo.common.run_folder import atomic_save_model, atomic_savez, write_status
 
+# status.json is rewritten (with an fsync) at most this often between checkpoints: a paper-protocol run ends a
+# rollout every ~0.1 s, and writing at each took ~2 % of its training time
+STATUS_EVERY_S = 5.0
+
 
 def next_multiple(steps: int, every: int) -> int:
     """The first multiple of ``every`` above ``steps``: a run evaluates and checkpoints at the same env-step
@@ -139,7 +143,8 @@ class CurriculumCallback(BaseCallback):
 class RunCheckpointCallback(BaseCallback):
     """Save ``rl_model_<steps>_steps.zip`` every ``save_freq`` env-steps (all games counted), atomically, at
     the same multiples of ``save_freq`` whether or not the run was resumed in between; and keep
-    ``status.json`` (steps, env-steps/s of this process, target) up to date at the end of every rollout.
+    ``status.json`` (steps, env-steps/s of this process, target) up to date: at the start, at every checkpoint,
+    at the end of a rollout once ``STATUS_EVERY_S`` have passed since the last write, and when training ends.
 
     :param n_timesteps: the run's target, for the status (progress and ETA)
     """
@@ -148,7 +153,7 @@ class RunCheckpointCallback(BaseCallback):
         super().__init__(verbose)
         self.save_freq, self.save_path, self.n_timesteps = save_freq, save_path, n_timesteps
         self._next_save = save_freq
-        self._start_time, self._start_steps = 0.0, 0
+        self._start_time, self._start_steps, self._status_time = 0.0, 0, 0.0
 
     def _on_training_start(self) -> None:
         if self.save_freq > 0:
@@ -165,15 +170,18 @@ class RunCheckpointCallback(BaseCallback):
     def save_checkpoint(self) -> str:
         path = os.path.join(self.save_path, f"rl_model_{self.num_timesteps}_steps.zip")
         atomic_save_model(self.model, path)
+        self.write_status()
         if self.verbose >= 1:
             print(f"Saving model checkpoint to {path}")
         return path
 
     def _on_rollout_end(self) -> None:
-        self.write_status()
+        if time.time() - self._status_time >= STATUS_EVERY_S:
+            self.write_status()
 
     def write_status(self, finished: bool = False) -> None:
-        elapsed = time.time() - self._start_time
+        self._status_time = time.time()
+        elapsed = self._status_time - self._start_time
         fps = (self.num_timesteps - self._start_steps) / elapsed if elapsed > 0 else 0.0
         write_status(
             self.save_path,
