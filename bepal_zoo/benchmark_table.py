@@ -158,9 +158,16 @@ def _policy_hash(path: str) -> str:
 
 
 def fresh_evaluation(
-    run: Run, eval_env: str, n_episodes: int, deterministic: bool, seed: int = EVAL_SEED, n_envs: int = 64
+    run: Run,
+    eval_env: str,
+    n_episodes: int,
+    deterministic: bool,
+    seed: int = EVAL_SEED,
+    n_envs: int = 64,
+    progress: Callable[[str], None] | None = None,
 ) -> dict[str, np.ndarray]:
-    """Per-episode results of ``run``'s final model on ``eval_env`` (cached in ``fresh_evaluations.json``)."""
+    """Per-episode results of ``run``'s final model on ``eval_env`` (cached in ``fresh_evaluations.json``);
+    ``progress`` is told which evaluation it is and whether it is played or read from the cache."""
     cache_path = os.path.join(run.folder, "fresh_evaluations.json")
     cache: dict[str, Any] = {}
     if os.path.isfile(cache_path):
@@ -173,6 +180,10 @@ def fresh_evaluation(
                 ) from None
     setting = f"{eval_env}|{'greedy' if deterministic else 'stochastic'}|{n_episodes}|{seed}|{n_envs}|"
     key = setting + _policy_hash(run.model)
+    if progress is not None:
+        mode = "greedy" if deterministic else "stochastic"
+        where = "" if eval_env == run.env else f" on {eval_env}"
+        progress(f"{mode} evaluation of {run.folder}{where} ({n_episodes} episodes{', cached' if key in cache else ''})")
     if key not in cache:
         model = BEPAL.load(run.model, device="cpu")
         kwargs = sensor_kwargs(run.env, run_env_kwargs(run.folder, run.env), eval_env)
@@ -246,8 +257,9 @@ def score_cells(
         for mode, deterministic in MODES.items():
             values = []
             for run in members:
-                progress(f"{mode} evaluation of {run.folder} ({n_episodes} episodes)")
-                values.append(float(fresh_evaluation(run, env, n_episodes, deterministic, seed)[metric].mean()))
+                values.append(
+                    float(fresh_evaluation(run, env, n_episodes, deterministic, seed, progress=progress)[metric].mean())
+                )
             scores[mode] = np.asarray(values)
         stats = {mode: interval_estimates({"s": s}, reps)["s"] for mode, s in scores.items()}
         cells.append(Cell(label, members[0].algo, env, members, scores, stats))
@@ -434,8 +446,7 @@ def transfer_table(
             metric = get_spec(target).game.score[0]
             values = []
             for run in members:
-                progress(f"transfer evaluation of {run.folder} on {target}")
-                values.append(float(fresh_evaluation(run, target, n_episodes, False, seed)[metric].mean()))
+                values.append(float(fresh_evaluation(run, target, n_episodes, False, seed, progress=progress)[metric].mean()))
             stat = interval_estimates({"s": np.asarray(values)}, reps)["s"]["iqm"]
             line.append(format_interval(stat, 2))
             records.append([label, source, target, stat[0], stat[1], stat[2], len(values), PAPER_TABLE3.get(target)])

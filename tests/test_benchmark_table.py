@@ -191,12 +191,19 @@ def test_the_evaluation_cache_keeps_each_setting_and_names_a_broken_file(runs, t
     shutil.copytree(runs / "tarmac" / "pp_1", folder)
     (folder / "fresh_evaluations.json").unlink(missing_ok=True)
     (run,) = benchmark_table.find_runs([str(tmp_path)])
-    four = benchmark_table.fresh_evaluation(run, "pp", 4, False)
+    said = []
+    four = benchmark_table.fresh_evaluation(run, "pp", 4, False, progress=said.append)
     benchmark_table.fresh_evaluation(run, "pp", 8, False)
     cache = json.loads((folder / "fresh_evaluations.json").read_text())
     assert sorted(key.split("|")[2] for key in cache) == ["4", "8"]  # another episode count is not stale
-    again = benchmark_table.fresh_evaluation(run, "pp", 4, False)  # from the cache
+    again = benchmark_table.fresh_evaluation(run, "pp", 4, False, progress=said.append)  # from the cache
     assert again["steps_to_capture"].tolist() == four["steps_to_capture"].tolist()
+    assert said == [
+        f"stochastic evaluation of {folder} (4 episodes)",
+        f"stochastic evaluation of {folder} (4 episodes, cached)",
+    ]
+    benchmark_table.fresh_evaluation(run, "pp-moving", 4, True, progress=said.append)
+    assert said[-1] == f"greedy evaluation of {folder} on pp-moving (4 episodes)"
     (folder / "fresh_evaluations.json").write_text("{not json")
     with pytest.raises(ValueError, match=r"fresh_evaluations\.json is not valid JSON"):
         benchmark_table.fresh_evaluation(run, "pp", 4, False)
