@@ -41,7 +41,8 @@ from bepal_zoo.common.run_folder import atomic_open
 
 
 def read_scores(path: str, mode: str = "stochastic") -> dict[tuple[str, str], np.ndarray]:
-    """``{(label, env): scores}`` (a value per seed) from a ``scores.csv`` written by ``bepal_zoo.benchmark_table``."""
+    """``{(label, env): scores}`` (a value per seed) from a ``scores.csv`` written by ``bepal_zoo.benchmark_table``
+    or ``bepal_zoo.analysis.at_budget``; a run without a value in ``mode`` is left out."""
     scores: dict[tuple[str, str], list[float]] = {}
     with open(path, newline="") as file:
         reader = csv.DictReader(file)
@@ -49,6 +50,8 @@ def read_scores(path: str, mode: str = "stochastic") -> dict[tuple[str, str], np
         if missing:
             raise ValueError(f"{path} has no column {', '.join(missing)}; it has: {', '.join(reader.fieldnames or [])}")
         for number, row in enumerate(reader, 2):
+            if row[mode] == "":  # not played in this mode (at_budget's runs evaluated greedily, say)
+                continue
             try:
                 scores.setdefault((row["label"], row["env"]), []).append(float(row[mode]))
             except ValueError:

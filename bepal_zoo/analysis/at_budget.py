@@ -1,0 +1,89 @@
+"""Each finished run's training evaluation at a budget of env-steps, written as a ``scores.csv`` that
+``bepal_zoo.analysis.two_by_two`` reads: how far every method had come at 1M env-steps, not only at the end.
+
+python -m bepal_zoo.analysis.at_budget -f docs/results/paper-protocol/runs --steps 1000000 \\
+    -o docs/results/paper-protocol/scores_1M.csv
+python -m bepal_zoo.analysis.two_by_two docs/results/paper-protocol/scores_1M.csv \\
+    --cells tarmac-paper bepal-paper tarmac-paper-masked bepal-paper-masked
+
+A run's score at ``--steps`` is the mean of its env's score metric over the episodes of its first evaluation
+at or after ``--steps`` env-steps (``evaluations.npz``, written during training every ``--eval-freq``), in
+the column of the mode it evaluated with (``stochastic`` unless it ran with ``--deterministic-eval``). These
+are the runs' own evaluation games, not the fresh ones of ``benchmark_table``; a run that stopped before the
+budget is left out with a warning.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+
+import numpy as np
+import yaml
+
+from bepal_envs import get_spec
+from bepal_zoo.benchmark_table import find_runs
+from bepal_zoo.common.run_folder import atomic_open
+
+COLUMNS = ("label", "algo", "env", "seed", "env_steps", "stochastic", "greedy", "folder")
+
+
+def score_at(folder: str, metric: str, steps: int) -> tuple[int, float] | None:
+    """``(env-steps, mean metric)`` of the first evaluation of the run ``folder`` at or after ``steps``."""
+    path = os.path.join(folder, "evaluations.npz")
+    if not os.path.isfile(path):
+        return None
+    data = np.load(path)
+    if metric not in data:
+        raise ValueError(f"No metric {metric!r} in {path}; it has: {', '.join(data.files)}")
+    reached = np.flatnonzero(data["timesteps"] >= steps)
+    if not len(reached):
+        return None
+    first = int(reached[0])
+    return int(data["timesteps"][first]), float(data[metric][first].mean())
+
+
+def budget_rows(folders: list[str], steps: int, envs: list[str] | None = None) -> list[dict[str, object]]:
+    rows = []
+    for run in find_runs(folders, envs):
+        metric = get_spec(run.env).game.score[0]
+        found = score_at(run.folder, metric, steps)
+        if found is None:
+            print(f"Skipping {run.folder}: no evaluation at or after {steps:,} env-steps", file=sys.stderr)
+            continue
+        with open(os.path.join(run.folder, run.env, "args.yml")) as file:
+            mode = "greedy" if (yaml.safe_load(file) or {}).get("deterministic_eval") else "stochastic"
+        row: dict[str, object] = {"label": run.label, "algo": run.algo, "env": run.env, "seed": run.seed}
+        row |= {"env_steps": found[0], "stochastic": "", "greedy": "", mode: round(found[1], 4), "folder": run.folder}
+        rows.append(row)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("-f", "--folders", nargs="+", required=True, help="roots of run folders (<label>/<env>_<seed>/)")
+    parser.add_argument("--steps", type=int, required=True, help="the budget in env-steps, e.g. 1000000")
+    parser.add_argument("--envs", nargs="+", default=None, help="env ids (default: every env with finished runs)")
+    parser.add_argument("-o", "--output", required=True, help="the scores CSV to write")
+    args = parser.parse_args(argv)
+    try:
+        if args.steps < 1:
+            raise ValueError(f"--steps must be >= 1 env-step, got {args.steps}")
+        rows = budget_rows(args.folders, args.steps, args.envs)
+        if not rows:
+            raise ValueError(f"No finished run under {', '.join(args.folders)} evaluated at or after {args.steps:,} env-steps")
+        with atomic_open(args.output, "w") as file:
+            writer = csv.DictWriter(file, fieldnames=COLUMNS, lineterminator="\n")
+            writer.writeheader()
+            writer.writerows(rows)
+    except (ValueError, FileNotFoundError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(f"Wrote {len(rows)} runs' scores at {args.steps:,} env-steps to {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
