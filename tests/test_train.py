@@ -213,6 +213,35 @@ def test_every_paper_protocol_entry_builds_the_authors_training(algo):
         read_hyperparams(algo, "pp", protocol="authors")
 
 
+# the authors' belief weights per element of their summed squared errors (REFERENCE: PP 0.5 * vector +
+# 0.01 / N * grid, TJ vector / (N (N + 2)), RWARE 0.01 * vector)
+AUTHORS_VECTOR_WEIGHT = {"pp": lambda n: 0.5, "tj-hard": lambda n: 1 / (n * (n + 2)), "rware": lambda n: 0.01}
+
+
+@pytest.mark.parametrize("algo", ["bepal", "bepal_graph"])
+@pytest.mark.parametrize("env", list(AUTHORS_VECTOR_WEIGHT))
+def test_paper_protocol_belief_weights_are_the_authors_per_element_on_our_targets(algo, env):
+    """Our belief losses are means over the target's elements, theirs sums: a weight is theirs times our count."""
+    zoo, kwargs = split_hyperparams(algo, read_hyperparams(algo, env, protocol="paper"))
+    model = BEPAL(zoo["policy"], make_vec_env(env, 2, seed=0, **zoo.get("env_kwargs", {})), **kwargs)
+    n_agents, policy = model.env.n_agents, model.policy
+    elements = int(np.prod(policy.vector_decoder.shape))
+    assert model.vector_coef == pytest.approx(AUTHORS_VECTOR_WEIGHT[env](n_agents) * elements, rel=0.01)
+    if policy.grid_decoder is not None:  # Predator-Prey
+        channels, size = policy.grid_shape
+        assert model.grid_coef == pytest.approx(0.01 / n_agents * channels * size * size) and model.grid_every == 1
+
+
+@pytest.mark.parametrize("algo", ["bepal", "tarmac", "ic3net"])
+def test_paper_protocol_learns_the_gate_on_traffic_junction(algo):
+    """As the authors' TJ branch, whose belief targets and weights the protocol takes (the zoo forces it open)."""
+    zoo, kwargs = split_hyperparams(algo, read_hyperparams(algo, "tj-hard", protocol="paper"))
+    model = BEPAL(zoo["policy"], make_vec_env("tj-hard", 2, seed=0, **zoo.get("env_kwargs", {})), **kwargs)
+    assert model.policy.gated
+    zoo, kwargs = split_hyperparams(algo, read_hyperparams(algo, "tj-hard"))
+    assert not BEPAL(zoo["policy"], make_vec_env("tj-hard", 2, seed=0), **kwargs).policy.gated
+
+
 @pytest.mark.parametrize(
     ("item", "message"),
     [

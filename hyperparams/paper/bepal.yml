@@ -8,11 +8,12 @@
 #   (PP 4000 epochs = 20.8M, TJ 2000 = 179M, RWARE 8001 = 40M).
 # - Belief weights: the authors sum their losses (PP: 0.5 * vector + 0.01/N * grid; TJ: vector / (N(N+2));
 #   RWARE: 0.01 * vector), ours are means over the target's elements: 0.5 x 24 = 12 and 0.002 x 300 = 0.6 on PP,
-#   460/440 = 1.05 on TJ, 0.01 x 48 = 0.48 on RWARE. The grid loss on every step (grid_every 1), as theirs.
+#   480/440 = 1.09 on TJ, 0.01 x 64 = 0.64 on RWARE. The grid loss on every step (grid_every 1), as theirs.
 # - TarMAC attention as the authors' code computes it (comm_kwargs authors_masking): silent and dead senders
 #   keep their softmax weight, the receiver attends to itself. The zoo's presets mask them out.
 # - Not reproduced: RWARE's learning rate halving every 4000 epochs (constant 3e-3 here); float64; GRF, which
 #   the authors' code does not hold (no grf-3v1 entry: use the zoo's hyperparams/<algo>.yml).
+# - What else stays the project's (observations, decoders, targets): docs/cli.md, "The paper protocol".
 
 pp: &pp
   n_timesteps: 20800000
@@ -49,9 +50,11 @@ tj-hard: &tj
   n_timesteps: 179000000
   n_steps: 80
   n_envs: 112
-  # the master branch forces the gate to talk in TJ
-  policy_kwargs: {hidden_size: 128, gate: false, optimizer_class: rmsprop, optimizer_kwargs: {alpha: 0.97, eps: 1.0e-6}, comm_kwargs: {authors_masking: true}}
-  vector_coef: 1.05
+  # a learned gate, as the TJ branch of the authors' code (the one whose TJ pipeline runs) trains it; their master
+  # branch forces it open, and so do the zoo's TJ presets
+  policy_kwargs: {hidden_size: 128, optimizer_class: rmsprop, optimizer_kwargs: {alpha: 0.97, eps: 1.0e-6}, comm_kwargs: {authors_masking: true}}
+  # 1/440 per element summed (authors) = 480/440 on the mean of our 20 x 24 car targets (with the in-system flag)
+  vector_coef: 1.09
   grid_coef: 0.0
   env_kwargs: {}
 
@@ -69,6 +72,8 @@ rware:
   # the teacher acts with probability 1 / (1 + exp(epoch - 6000)) of 8001 epochs, and is imitated throughout
   teacher_prob: {sigmoid: [0.75, 1.25e-4]}
   imitation_coef: 0.5
-  vector_coef: 0.48
+  # 0.01 per element summed (authors) = 0.64 on the mean of our 8 x 8 targets; ours are normalised positions and
+  # one-hot directions, theirs raw cells (0-10) and dir+1, so their loss is larger at the same weight
+  vector_coef: 0.64
   grid_coef: 0.0
   env_kwargs: {}

@@ -8,6 +8,7 @@
 #   (PP 4000 epochs = 20.8M, TJ 2000 = 179M, RWARE 8001 = 40M).
 # - Not reproduced: RWARE's learning rate halving every 4000 epochs (constant 3e-3 here); float64; GRF, which
 #   the authors' code does not hold (no grf-3v1 entry: use the zoo's hyperparams/<algo>.yml).
+# - What else stays the project's (observations, decoders, targets): docs/cli.md, "The paper protocol".
 
 pp: &pp
   n_timesteps: 20800000
@@ -39,8 +40,9 @@ tj-hard: &tj
   n_timesteps: 179000000
   n_steps: 80
   n_envs: 112
-  # the master branch forces the gate to talk in TJ
-  policy_kwargs: {hidden_size: 128, gate: false, optimizer_class: rmsprop, optimizer_kwargs: {alpha: 0.97, eps: 1.0e-6}}
+  # a learned gate, as the TJ branch of the authors' code (the one whose TJ pipeline runs) trains it; their master
+  # branch forces it open, and so do the zoo's TJ presets
+  policy_kwargs: {hidden_size: 128, optimizer_class: rmsprop, optimizer_kwargs: {alpha: 0.97, eps: 1.0e-6}}
 
 tj-hard-add0.1:
   <<: *tj
