@@ -45,7 +45,8 @@ def score_at(folder: str, metric: str, steps: int) -> tuple[int, float] | None:
     return int(data["timesteps"][first]), float(data[metric][first].mean())
 
 
-def budget_rows(folders: list[str], steps: int, envs: list[str] | None = None) -> list[dict[str, object]]:
+def budget_rows(folders: list[str], steps: int, envs: list[str] | None = None, base: str = ".") -> list[dict[str, object]]:
+    """A scores row per finished run that reached ``steps``; ``folder`` relative to ``base`` (as benchmark_table's)."""
     rows = []
     for run in find_runs(folders, envs):
         metric = get_spec(run.env).game.score[0]
@@ -56,7 +57,8 @@ def budget_rows(folders: list[str], steps: int, envs: list[str] | None = None) -
         with open(os.path.join(run.folder, run.env, "args.yml")) as file:
             mode = "greedy" if (yaml.safe_load(file) or {}).get("deterministic_eval") else "stochastic"
         row: dict[str, object] = {"label": run.label, "algo": run.algo, "env": run.env, "seed": run.seed}
-        row |= {"env_steps": found[0], "stochastic": "", "greedy": "", mode: round(found[1], 4), "folder": run.folder}
+        row |= {"env_steps": found[0], "stochastic": "", "greedy": "", mode: round(found[1], 4)}
+        row["folder"] = os.path.relpath(run.folder, base)
         rows.append(row)
     return rows
 
@@ -71,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.steps < 1:
             raise ValueError(f"--steps must be >= 1 env-step, got {args.steps}")
-        rows = budget_rows(args.folders, args.steps, args.envs)
+        rows = budget_rows(args.folders, args.steps, args.envs, os.path.dirname(os.path.abspath(args.output)))
         if not rows:
             raise ValueError(f"No finished run under {', '.join(args.folders)} evaluated at or after {args.steps:,} env-steps")
         with atomic_open(args.output, "w") as file:
