@@ -5,7 +5,7 @@ from gymnasium import spaces
 
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.type_aliases import TeamState
-from bepal_zoo.common.comm import MAGICComm, MeanComm, TarMACComm
+from bepal_zoo.common.comm import MAGICComm, MeanComm, SequenceRows, TarMACComm
 
 B, N, H, OBS = 3, 4, 16, 7
 
@@ -31,6 +31,24 @@ def test_silent_or_dead_sender_does_not_change_any_message(block):
     assert th.allclose(before[:, keep], after[:, keep])
     senders[:, 2] = True  # when agent 2 talks, its state matters
     assert not th.allclose(block(hidden, senders, receivers)[:, keep], block(changed, senders, receivers)[:, keep])
+
+
+def test_ic3net_averages_the_talkers_over_every_living_teammate():
+    """IC3Net's c_i = C (sum of the gated h_j, j != i) / (alive - 1): a silent teammate is a zero message."""
+    th.manual_seed(0)
+    block, hidden = MeanComm(H), th.randn(1, N, H)
+    alive = th.ones(1, N, dtype=th.bool)
+    alive[0, 3] = False  # agent 3 is dead: agents 0-2 each have 2 living teammates
+    talking = th.zeros(1, N, dtype=th.bool)
+    talking[0, 0] = True  # only agent 0 talks
+    out = block(hidden, talking, alive)
+    assert th.allclose(out[0, 1], block.out(hidden[0, 0] / 2)) and th.allclose(out[0, 2], block.out(hidden[0, 0] / 2))
+    assert th.allclose(out[0, 0], block.out.bias)  # its teammates are silent: C of a zero sum
+    assert th.equal(out[0, 3], th.zeros(H))  # the dead hear nothing
+    # the stored-sequence path gives the same messages
+    rows = SequenceRows.of(th.arange(N - 1), [N - 1], N)
+    sequence = block.sequence_messages(talking[None], alive[None], rows)(0, hidden[0, : N - 1])
+    assert th.allclose(sequence, out[0, : N - 1])
 
 
 def test_tarmac_authors_masking_lets_silent_senders_take_attention():

@@ -152,7 +152,9 @@ class TarMACComm(nn.Module):
 
 
 class MeanComm(nn.Module):
-    """IC3Net/CommNet: the mean of the allowed teammates' hidden states, then a linear map."""
+    """IC3Net/CommNet: the sum of the talking teammates' hidden states over the number of living teammates
+    (IC3Net's average: a silent teammate counts as a zero message), then a linear map. With everyone talking
+    (CommNet) it is their mean."""
 
     def __init__(self, hidden_size: int) -> None:
         super().__init__()
@@ -161,8 +163,9 @@ class MeanComm(nn.Module):
     def forward(
         self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, living: th.Tensor | None = None
     ) -> th.Tensor:
-        mask = _no_self(senders.unsqueeze(1).expand(-1, senders.shape[1], -1)).float()
-        count = mask.sum(-1, keepdim=True)
+        N = senders.shape[1]
+        mask = _no_self(senders.unsqueeze(1).expand(-1, N, -1)).float()
+        count = _no_self(receivers.unsqueeze(1).expand(-1, N, -1)).sum(-1, keepdim=True).float()  # living teammates
         mean = (mask @ hidden) / count.clamp(min=1.0)
         heard = (count > 0) & receivers.unsqueeze(-1)
         if living is None:
@@ -175,7 +178,7 @@ class MeanComm(nn.Module):
         T, B, N = senders.shape
         step_living = rows.per_step
         mask = _no_self(senders.unsqueeze(-2).expand(T, B, N, N)).to(self.out.weight.dtype)
-        count = mask.sum(-1, keepdim=True)
+        count = _no_self(receivers.unsqueeze(-2).expand(T, B, N, N)).sum(-1, keepdim=True).to(mask.dtype)
         share = mask / count.clamp(min=1.0)
         heard = rows.column((count.squeeze(-1) > 0) & receivers, self.out.weight.dtype)
 
