@@ -100,6 +100,8 @@ PAIRS = (("bepal", "tarmac"), ("bepal_graph", "magic"))
 PAPER_TABLE3 = {"pp": 19.76, "pp-obstacles": 22.41, "pp-large": 54.62}
 EVAL_SEED = 1_000_000
 MODES = {"stochastic": False, "greedy": True}
+#: the columns of ``scores.csv``: a row per run, its fresh score in each mode
+SCORES_COLUMNS = ("label", "algo", "env", "seed", "env_steps", *MODES, "folder")
 
 
 @dataclass(frozen=True)
@@ -113,6 +115,8 @@ class Run:
     protocol: str = "zoo"
     #: trained with its preset's settings (no ``--hyperparams`` given): the paper's value applies to it
     own_settings: bool = True
+    #: its training evaluations played greedy actions (``--deterministic-eval``)
+    deterministic_eval: bool = False
 
     @property
     def model(self) -> str:
@@ -138,7 +142,8 @@ def find_runs(folders: list[str], envs: list[str] | None = None) -> list[Run]:
             steps = int(status.get("timesteps") or config.get("n_timesteps") or 0)
             protocol = str(args.get("protocol") or "zoo")
             algo, own = str(args.get("algo", label)), not args.get("hyperparams")
-            runs.append(Run(label, algo, env, args.get("seed"), folder, steps, protocol, own))
+            greedy = bool(args.get("deterministic_eval"))
+            runs.append(Run(label, algo, env, args.get("seed"), folder, steps, protocol, own, greedy))
     return runs
 
 
@@ -674,7 +679,7 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
     write_csv(os.path.join(out_dir, "improvements.csv"), *improvement_records(rows, args.min_seeds, args.alpha))
     write_csv(
         os.path.join(out_dir, "scores.csv"),
-        ["label", "algo", "env", "seed", "env_steps", "stochastic", "greedy", "folder"],
+        list(SCORES_COLUMNS),
         [
             [
                 c.label,

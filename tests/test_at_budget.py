@@ -25,7 +25,7 @@ def fake_run(root, label, seed, scores, steps=(100_009, 200_005, 300_001), deter
 def test_the_first_evaluation_at_or_after_the_budget_in_the_mode_it_was_played(tmp_path, capsys):
     root = tmp_path / "runs"
     fake_run(root, "tarmac-a", 1, [40.0, 38.0, 30.0])
-    fake_run(root, "tarmac-a", 2, [40.0, 36.0, 29.0], steps=(100_009, 200_005))
+    fake_run(root, "tarmac-a", 2, [40.0, 36.0], steps=(100_009, 200_005))
     fake_run(root, "bepal-a", 1, [39.0, 25.0, 20.0], deterministic=True)
     fake_run(root, "bepal-a", 2, [39.0, 24.0, 21.0], finished=False)  # unfinished: not on the page, not here
     out = tmp_path / "scores.csv"
@@ -43,6 +43,15 @@ def test_the_first_evaluation_at_or_after_the_budget_in_the_mode_it_was_played(t
     stochastic, greedy = two_by_two.read_scores(str(out)), two_by_two.read_scores(str(out), "greedy")  # as two_by_two
     assert stochastic["tarmac-a", "pp"].tolist() == [30.0] and ("bepal-a", "pp") not in stochastic
     assert greedy["bepal-a", "pp"].tolist() == [20.0] and ("tarmac-a", "pp") not in greedy
+
+
+def test_a_run_without_evaluations_is_named(tmp_path, capsys):
+    root = tmp_path / "runs"
+    fake_run(root, "tarmac-a", 1, [40.0, 38.0, 30.0])
+    (fake_run(root, "tarmac-a", 2, [40.0, 38.0, 30.0]) / "evaluations.npz").unlink()
+    assert at_budget.main(["-f", str(root), "--steps", "100000", "-o", str(tmp_path / "s.csv")]) == 0
+    assert "tarmac-a/pp_2: no evaluations.npz" in capsys.readouterr().err
+    assert len((tmp_path / "s.csv").read_text().splitlines()) == 2  # the header and seed 1
 
 
 def test_a_budget_no_run_reached_or_below_one_step_is_refused(tmp_path, capsys):

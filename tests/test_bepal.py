@@ -5,7 +5,7 @@ import torch as th
 from bepal_envs import make_vec_env
 from bepal_zoo import BEPAL
 from bepal_zoo.bepal.bepal import teacher_kl
-from bepal_zoo.common.belief import motion_targets, vector_targets
+from bepal_zoo.common.belief import GridDecoder, motion_targets, vector_targets
 from bepal_zoo.common.buffers import TeamRolloutBuffer
 from bepal_zoo.common.evaluation import evaluate_team_policy
 
@@ -78,6 +78,17 @@ def test_learn_logs_and_builds_decoders_only_with_aux():
     logged = model.logger.name_to_value
     assert {"train/vector_loss", "train/grid_loss", "train/value_loss", "train/approx_kl"} <= set(logged)
     assert make_model().policy.vector_decoder is None
+
+
+def test_grid_decoder_computes_its_layers_as_written_and_returns_a_plain_tensor():
+    """The channels_last convolutions give the layers' values (to float rounding), in a contiguous tensor."""
+    th.manual_seed(0)
+    decoder, features = GridDecoder(24, channels=3, grid_size=10), th.randn(2, 5, 3, 24)
+    out = decoder(features)
+    plain = decoder.cnn(decoder.fc(features.reshape(-1, 24)).view(-1, 32, 5, 5)).view(2, 5, 3, 3, 10, 10)
+    assert out.shape == (2, 5, 3, 3, 10, 10) and out.is_contiguous() and th.allclose(out, plain, atol=1e-6)
+    out.sum().backward()  # and it trains through the same layers
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in decoder.parameters())
 
 
 def test_grid_loss_needs_belief_grid_env():

@@ -63,6 +63,8 @@ def test_training_curve_of_a_progress_column_smoothed(tmp_path):
     assert read_curve(str(folder), "success", "train")[1].tolist() == [0.5, 0.5, 1.0]
     smooth_steps, smooth = running_mean(steps, values, 2)
     assert smooth_steps.tolist() == [300, 400] and np.allclose(smooth, [0.3, 0.65])
+    short_steps, short = running_mean(steps, values, 5)  # fewer rows than the window: the mean of all of them
+    assert short_steps.tolist() == [400] and np.allclose(short, [0.5])
     with pytest.raises(ValueError, match=r"No column 'train/gate'.*train/talk_rate"):
         read_curve(str(folder), "train/gate", "train")
     with pytest.raises(ValueError, match="at least 1 row, got 0"):

@@ -81,6 +81,8 @@ def test_bad_input_is_one_line_naming_it(tmp_path, capsys):
     bare.write_text("label,env,stochastic\ntarmac-a,pp,oops\n")
     assert "line 2 (tarmac-a on pp): stochastic 'oops' is not a number" in error([str(bare), "--cells", *CELLS])
     assert "has no column greedy" in error([str(bare), "--cells", *CELLS, "--mode", "greedy"])
+    bare.write_text("label,env,stochastic,greedy\ntarmac-a,pp,,\n")  # a broken row: no score in either mode
+    assert "stochastic '' is not a number" in error([str(bare), "--cells", *CELLS])
     bare.write_text("label,env,stochastic\ntarmac-a,pp,nan\n")
     assert "must be a non-empty list of finite numbers" in error([str(bare), "--cells", *CELLS])
 

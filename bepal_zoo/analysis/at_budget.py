@@ -21,41 +21,37 @@ import os
 import sys
 
 import numpy as np
-import yaml
 
 from bepal_envs import get_spec
-from bepal_zoo.benchmark_table import find_runs
-from bepal_zoo.common.run_folder import atomic_open
-
-COLUMNS = ("label", "algo", "env", "seed", "env_steps", "stochastic", "greedy", "folder")
+from bepal_zoo.benchmark_table import SCORES_COLUMNS, find_runs
+from bepal_zoo.common.run_folder import atomic_open, load_evaluations
 
 
 def score_at(folder: str, metric: str, steps: int) -> tuple[int, float] | None:
-    """``(env-steps, mean metric)`` of the first evaluation of the run ``folder`` at or after ``steps``."""
-    path = os.path.join(folder, "evaluations.npz")
-    if not os.path.isfile(path):
-        return None
-    data = np.load(path)
-    if metric not in data:
-        raise ValueError(f"No metric {metric!r} in {path}; it has: {', '.join(data.files)}")
-    reached = np.flatnonzero(data["timesteps"] >= steps)
+    """``(env-steps, mean metric)`` of the first evaluation of the run ``folder`` at or after ``steps``; None
+    where it stopped evaluating before them."""
+    evaluations = load_evaluations(folder)
+    if metric not in evaluations:
+        raise ValueError(f"No metric {metric!r} in {folder}/evaluations.npz; it has: {', '.join(evaluations)}")
+    reached = np.flatnonzero(np.asarray(evaluations["timesteps"]) >= steps)
     if not len(reached):
         return None
     first = int(reached[0])
-    return int(data["timesteps"][first]), float(data[metric][first].mean())
+    return int(evaluations["timesteps"][first]), float(np.mean(evaluations[metric][first]))
 
 
 def budget_rows(folders: list[str], steps: int, envs: list[str] | None = None, base: str = ".") -> list[dict[str, object]]:
     """A scores row per finished run that reached ``steps``; ``folder`` relative to ``base`` (as benchmark_table's)."""
     rows = []
     for run in find_runs(folders, envs):
-        metric = get_spec(run.env).game.score[0]
-        found = score_at(run.folder, metric, steps)
+        if not os.path.isfile(os.path.join(run.folder, "evaluations.npz")):
+            print(f"Skipping {run.folder}: no evaluations.npz (trained with --eval-freq 0?)", file=sys.stderr)
+            continue
+        found = score_at(run.folder, get_spec(run.env).game.score[0], steps)
         if found is None:
             print(f"Skipping {run.folder}: no evaluation at or after {steps:,} env-steps", file=sys.stderr)
             continue
-        with open(os.path.join(run.folder, run.env, "args.yml")) as file:
-            mode = "greedy" if (yaml.safe_load(file) or {}).get("deterministic_eval") else "stochastic"
+        mode = "greedy" if run.deterministic_eval else "stochastic"
         row: dict[str, object] = {"label": run.label, "algo": run.algo, "env": run.env, "seed": run.seed}
         row |= {"env_steps": found[0], "stochastic": "", "greedy": "", mode: round(found[1], 4)}
         row["folder"] = os.path.relpath(run.folder, base)
@@ -77,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         if not rows:
             raise ValueError(f"No finished run under {', '.join(args.folders)} evaluated at or after {args.steps:,} env-steps")
         with atomic_open(args.output, "w") as file:
-            writer = csv.DictWriter(file, fieldnames=COLUMNS, lineterminator="\n")
+            writer = csv.DictWriter(file, fieldnames=SCORES_COLUMNS, lineterminator="\n")
             writer.writeheader()
             writer.writerows(rows)
     except (ValueError, FileNotFoundError) as error:

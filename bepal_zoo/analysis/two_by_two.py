@@ -50,7 +50,8 @@ def read_scores(path: str, mode: str = "stochastic") -> dict[tuple[str, str], np
         if missing:
             raise ValueError(f"{path} has no column {', '.join(missing)}; it has: {', '.join(reader.fieldnames or [])}")
         for number, row in enumerate(reader, 2):
-            if row[mode] == "":  # not played in this mode (at_budget's runs evaluated greedily, say)
+            other = "greedy" if mode == "stochastic" else "stochastic"
+            if row[mode] == "" and row.get(other):  # played in the other mode only (at_budget's greedy runs)
                 continue
             try:
                 scores.setdefault((row["label"], row["env"]), []).append(float(row[mode]))
@@ -126,12 +127,14 @@ def _known(scores: dict[tuple[str, str], Any]) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("scores", help="a scores.csv written by bepal_zoo.benchmark_table")
+    parser.add_argument("scores", help="a scores.csv written by bepal_zoo.benchmark_table or bepal_zoo.analysis.at_budget")
     parser.add_argument("--cells", nargs=4, required=True, metavar="LABEL", help="A B C D (see above)")
     parser.add_argument("--rows", nargs=2, default=None, metavar="NAME", help="the two methods' names (default: A, B)")
     parser.add_argument("--columns", nargs=2, default=None, metavar="NAME", help="the two settings' names")
     parser.add_argument("--envs", nargs="+", default=None, help="env ids (default: every env with all four cells)")
-    parser.add_argument("--mode", choices=("stochastic", "greedy"), default="stochastic", help="which fresh scores")
+    parser.add_argument(
+        "--mode", choices=("stochastic", "greedy"), default="stochastic", help="which scores (sampled or greedy actions)"
+    )
     parser.add_argument("--reps", type=int, default=20_000, help="bootstrap replications")
     parser.add_argument("--min-seeds", type=int, default=3, help="seeds each cell needs for its effects to be given")
     parser.add_argument("-o", "--output", default=None, help="write the tables here (Markdown) instead of stdout")
@@ -154,7 +157,9 @@ def main(argv: list[str] | None = None) -> int:
             env for env in dict.fromkeys(env for _, env in scores) if all((c, env) in scores for c in args.cells)
         ]
         if not envs:
-            raise ValueError(f"No env has scores for all of {', '.join(args.cells)} (in the file: {_known(scores)})")
+            raise ValueError(
+                f"No env has {args.mode} scores for all of {', '.join(args.cells)} (in the file: {_known(scores)})"
+            )
         lines: list[str] = []
         for env in envs:
             lines += [*two_by_two(scores, env, args.cells, rows, columns, args.reps, args.min_seeds), ""]

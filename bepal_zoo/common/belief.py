@@ -57,9 +57,11 @@ class GridDecoder(nn.Module):
     def forward(self, features: th.Tensor) -> th.Tensor:
         lead = features.shape[:-1]
         x = self.fc(features.reshape(-1, features.shape[-1])).view(-1, 32, self.base, self.base)
-        # channels_last takes oneDNN's faster CPU kernels: the decoder's forward and backward on 10x10 maps run
-        # ~35 % faster (the same values up to float rounding, not bit for bit)
-        out = self.cnn(x.contiguous(memory_format=th.channels_last))
+        if x.device.type == "cpu":
+            # channels_last takes oneDNN's faster CPU kernels: forward and backward of 10x10 maps in ~40 % less
+            # time (docs/speed.md; the same values up to float rounding, not bit for bit)
+            x = x.contiguous(memory_format=th.channels_last)
+        out = self.cnn(x).contiguous()  # callers may view it as they like
         return out.view(*lead, *out.shape[1:])
 
 

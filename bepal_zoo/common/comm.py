@@ -154,7 +154,8 @@ class TarMACComm(nn.Module):
 class MeanComm(nn.Module):
     """IC3Net/CommNet: the sum of the talking teammates' hidden states over the number of living teammates
     (IC3Net's average: a silent teammate counts as a zero message), then a linear map. With everyone talking
-    (CommNet) it is their mean."""
+    (CommNet) it is their mean. ``receivers`` are the living agents (every caller passes ``alive``): they are
+    the teammates counted."""
 
     def __init__(self, hidden_size: int) -> None:
         super().__init__()

@@ -21,7 +21,7 @@ import numpy as np
 
 from bepal_envs import get_spec
 from bepal_zoo.plots import ALGO_LABELS
-from bepal_zoo.plots.learning_curves import eval_runs
+from bepal_zoo.plots.learning_curves import align, eval_runs
 
 
 def env_key(env_id: str, key: str | None = None) -> tuple[str, bool | None]:
@@ -30,23 +30,6 @@ def env_key(env_id: str, key: str | None = None) -> tuple[str, bool | None]:
     if key is None or key == metric:
         return metric, higher_is_better
     return key, True if key == "r" else None
-
-
-def align(runs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
-    """Seeds on common steps: ``(steps (T,), values (n_seeds, T))``, interpolated where their steps differ.
-
-    :param runs: ``(timesteps, values)`` of each seed
-    :return: the union of the seeds' evaluation steps within the range all of them cover, and each seed's
-        values there (linear interpolation)
-    """
-    orders = [np.argsort(steps, kind="stable") for steps, _ in runs]
-    runs = [(steps[order], values[order]) for (steps, values), order in zip(runs, orders, strict=True)]
-    low, high = max(steps[0] for steps, _ in runs), min(steps[-1] for steps, _ in runs)
-    grid = np.unique(np.concatenate([steps for steps, _ in runs]))
-    grid = grid[(grid >= low) & (grid <= high)]
-    if not len(grid):
-        raise ValueError(f"The seeds' evaluations do not overlap: one ends at step {high}, another starts at {low}")
-    return grid, np.stack([np.interp(grid, steps, values) for steps, values in runs])
 
 
 def steps_label(steps: float) -> str:

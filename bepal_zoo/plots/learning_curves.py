@@ -53,11 +53,30 @@ def read_curve(folder: str, key: str, source: str = "eval") -> tuple[np.ndarray,
     return np.array([float(r["time/total_timesteps"]) for r in rows]), np.array([float(r[column]) for r in rows])
 
 
+def align(runs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Seeds on common steps: ``(steps (T,), values (n_seeds, T))``, interpolated where their steps differ.
+
+    :param runs: ``(timesteps, values)`` of each seed
+    :return: the union of the seeds' evaluation steps within the range all of them cover, and each seed's
+        values there (linear interpolation)
+    """
+    orders = [np.argsort(steps, kind="stable") for steps, _ in runs]
+    runs = [(steps[order], values[order]) for (steps, values), order in zip(runs, orders, strict=True)]
+    low, high = max(steps[0] for steps, _ in runs), min(steps[-1] for steps, _ in runs)
+    grid = np.unique(np.concatenate([steps for steps, _ in runs]))
+    grid = grid[(grid >= low) & (grid <= high)]
+    if not len(grid):
+        raise ValueError(f"The seeds' evaluations do not overlap: one ends at step {high}, another starts at {low}")
+    return grid, np.stack([np.interp(grid, steps, values) for steps, values in runs])
+
+
 def running_mean(steps: np.ndarray, values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
-    """The mean of each ``window`` consecutive values, at the last of their steps (per-update logs are noisy)."""
+    """The mean of each ``window`` consecutive values (at most all of them), at the last of their steps
+    (per-update logs are noisy)."""
     if window < 1:
         raise ValueError(f"--smooth must be at least 1 row, got {window}")
-    if window == 1 or len(values) < window:
+    window = min(window, len(values))  # a short log is smoothed over all its rows
+    if window <= 1:
         return steps, values
     sums = np.cumsum(np.concatenate([[0.0], values]))
     return steps[window - 1 :], (sums[window:] - sums[:-window]) / window
@@ -80,9 +99,8 @@ def plot(
     for color, (label, runs) in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], curves.items(), strict=False):
         for steps, values in runs:  # every seed, thin
             ax.plot(steps, values, color=color, alpha=0.35, linewidth=0.8)
-        length = min(len(t) for t, _ in runs)  # the mean over the steps every seed has reached
-        mean = np.stack([v[:length] for _, v in runs]).mean(0)
-        ax.plot(runs[0][0][:length], mean, color=color, linewidth=2, label=f"{label} (mean of {len(runs)} seeds)")
+        steps, values = align(runs)  # seeds log at different steps (the paper protocol's updates vary in size)
+        ax.plot(steps, values.mean(0), color=color, linewidth=2, label=f"{label} (mean of {len(runs)} seeds)")
     for position, label in marks or []:  # e.g. where a teacher warm-up ends
         ax.axvline(position, color="gray", linestyle="--", linewidth=1)
         ax.annotate(label, (position, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points")
