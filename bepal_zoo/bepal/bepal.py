@@ -397,18 +397,21 @@ class BEPAL(OnPolicyAlgorithm):
                 entropy = (out.entropy * mask).sum() / n_valid
                 loss = policy_loss + self.vf_coef * value_loss - self.ent_coef * entropy
                 decoder = self.policy.vector_decoder
-                if decode and decoder is not None and data.vector_targets is not None:
-                    vector_loss = vector_belief_loss(decoder, out.features, data.vector_targets, mask, out.living)
-                    loss = loss + self.aux_coef * self.vector_coef * vector_loss
-                    log("vector_loss", vector_loss)
-                grid = None
-                if decode and data.grid_targets is not None:
-                    grid = self.policy.decode_grid(out.features, out.cells, buffer.grid_steps, out.living, data.alive.shape)
-                if grid is not None:
-                    grid_mask = mask[th.as_tensor(np.flatnonzero(buffer.grid_steps))]
-                    grid_loss = masked_mse(grid, data.grid_targets, grid_mask)
-                    loss = loss + self.aux_coef * self.grid_coef * grid_loss
-                    log("grid_loss", grid_loss)
+                if decode:
+                    features, cells = out.features, out.cells
+                    assert features is not None and cells is not None  # evaluate_sequence returns them when decoding
+                    if decoder is not None and data.vector_targets is not None:
+                        vector_loss = vector_belief_loss(decoder, features, data.vector_targets, mask, out.living)
+                        loss = loss + self.aux_coef * self.vector_coef * vector_loss
+                        log("vector_loss", vector_loss)
+                    grid = None
+                    if data.grid_targets is not None:
+                        grid = self.policy.decode_grid(features, cells, buffer.grid_steps, out.living, data.alive.shape)
+                    if grid is not None and data.grid_targets is not None:
+                        grid_mask = mask[th.as_tensor(np.flatnonzero(buffer.grid_steps))]
+                        grid_loss = masked_mse(grid, data.grid_targets, grid_mask)
+                        loss = loss + self.aux_coef * self.grid_coef * grid_loss
+                        log("grid_loss", grid_loss)
                 if imitation_coef > 0 and data.teacher_actions is not None and data.teacher_mask is not None:
                     taught = mask * data.teacher_mask.unsqueeze(-1).float()
                     imitation_loss = teacher_kl(out.action_log_probs, data.teacher_actions, taught)

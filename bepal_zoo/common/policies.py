@@ -355,7 +355,7 @@ class CommActorCriticPolicy(BasePolicy):
         sources = source.reshape(-1).index_select(0, living).split(counts)
         message_of = None
         if self.comm_type in ("tarmac", "ic3net", "commnet"):
-            assert self.comm is not None
+            assert isinstance(self.comm, (TarMACComm, MeanComm))
             if self.gated:  # a sender talked at the step before, and did not start since
                 talked = th.cat([init_state.gate[None], gates[:-1].to(init_state.gate.dtype)]) > 0.5
                 senders = alive & talked & keep.view(T, B, N)
