@@ -216,6 +216,19 @@ def job_progress(job: Job) -> dict[str, Any]:
     }
 
 
+def training_elsewhere(job: Job) -> bool:
+    """Whether the process that ``job``'s status names is alive and training this run folder (another
+    campaign, or a train command typed by hand): ``--status`` then shows it as running. Linux (/proc) only."""
+    pid = run_folder.read_status(job.folder).get("pid")
+    try:
+        with open(f"/proc/{int(pid)}/cmdline", "rb") as file:  # type: ignore[arg-type]
+            argv = file.read().decode(errors="replace").split("\0")
+    except (OSError, TypeError, ValueError):
+        return False  # no such process (or a pid from another machine), or no /proc
+    folders = [argv[i + 1] for i, arg in enumerate(argv[:-1]) if arg == "--run-folder"]
+    return any("bepal_zoo" in arg for arg in argv) and any(os.path.abspath(f) == job.folder for f in folders)
+
+
 def _duration(seconds: float | None) -> str:
     if seconds is None:
         return "-"
@@ -234,6 +247,8 @@ def status_table(plan: Plan, states: dict[str, str]) -> str:
     for job in plan.jobs:
         p = job_progress(job)
         state = "finished" if p["finished"] else states.get(job.name, "started" if p["steps"] else "waiting")
+        if state == "started" and training_elsewhere(job):
+            state = "running"
         score = "-" if p["score"] is None else f"{p['metric']} {p['score']:.3g}"
         fps = f"{p['fps']:.0f}" if state == "running" else "-"
         eta = _duration(p["eta_s"]) if state == "running" else "-"

@@ -163,3 +163,25 @@ def test_a_packed_log_is_thinned_but_keeps_every_evaluation_and_the_last_row(tmp
     small = tmp_path / "small.csv"
     campaign.thin_log(str(source), str(small), max_rows=10_000)
     assert small.read_text() == source.read_text()  # a short log is packed whole
+
+
+def test_status_shows_a_run_another_process_trains_as_running(tmp_path):
+    """``--status`` beside a campaign (or a train command typed by hand): the run is running, not started."""
+    plan = campaign.read_plan(write_plan(tmp_path, [{"algo": "tarmac", "env": "pp", "seeds": [1]}]))
+    (job,) = plan.jobs
+    os.makedirs(job.folder)
+    # a process whose command line trains this run folder, as `python -m bepal_zoo.train --run-folder ...`
+    trainer = subprocess.Popen(
+        [sys.executable, "-c", "import time; time.sleep(60)", "bepal_zoo.train", "--run-folder", job.folder]
+    )
+    try:
+        run_folder.write_status(job.folder, timesteps=640, n_timesteps=3200, fps=100.0, pid=trainer.pid, finished=False)
+        assert campaign.training_elsewhere(job)
+        assert f"| {job.name} | running | 640 | 3,200 | 100 |" in campaign.status_table(plan, {})
+    finally:
+        trainer.kill()
+        trainer.wait()
+    assert not campaign.training_elsewhere(job)  # the pid is gone: started, to be continued
+    assert f"| {job.name} | started | 640 |" in campaign.status_table(plan, {})
+    run_folder.write_status(job.folder, timesteps=640, pid=os.getpid(), finished=False)  # a live pid, another command
+    assert not campaign.training_elsewhere(job)
