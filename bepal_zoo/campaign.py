@@ -1,7 +1,8 @@
 """Training campaigns: many seeded runs from one plan file, resumable at any moment.
 
 python -m bepal_zoo.campaign campaigns/pp.yml --jobs 2          # start, or continue, every run of the plan
-python -m bepal_zoo.campaign campaigns/pp.yml --status          # the status table, without training
+python -m bepal_zoo.campaign campaigns/pp.yml --status          # the status table, without training (beside a
+                                                                # campaign: its runs show as running)
 python -m bepal_zoo.campaign campaigns/pp.yml --pack            # copy what a fresh machine needs into the plan's pack folder
 
 A plan (YAML) names the campaign, its run folder root and the runs::
