@@ -17,6 +17,7 @@ import ast
 import contextlib
 import csv
 import fcntl
+import functools
 import hashlib
 import io
 import json
@@ -186,7 +187,14 @@ NOT_LEARNING_METHODS = ("load",)
 
 
 def _tree_hash(path: Path) -> str:
-    tree = ast.parse(path.read_text())
+    return _source_tree_hash(path.read_text())
+
+
+@functools.lru_cache(maxsize=256)
+def _source_tree_hash(source: str) -> str:
+    """The hash of a module's syntax tree (parsing the learning code took ~0.6 s per fingerprint, twice per run
+    start: the tests start many runs in one process), cached on the source text itself."""
+    tree = ast.parse(source)
     for node in ast.walk(tree):
         if isinstance(node, ast.ClassDef):
             node.body = [n for n in node.body if not (isinstance(n, ast.FunctionDef) and n.name in NOT_LEARNING_METHODS)] or [
