@@ -52,7 +52,15 @@ from bepal_zoo.common.run_folder import atomic_open, compact_model, read_status
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.utils import run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
-from bepal_zoo.analysis.statistics import compare, format_interval, format_value, interval_estimates, iqm_curve, metric_digits
+from bepal_zoo.analysis.statistics import (
+    compare,
+    format_interval,
+    format_steps,
+    format_value,
+    interval_estimates,
+    iqm_curve,
+    metric_digits,
+)
 from bepal_zoo.analysis.transfer import sensor_kwargs
 
 #: the paper's Table 1: {algo: {env id: value}} (steps to capture, success rate, RWARE reward)
@@ -213,11 +221,6 @@ def _rank(order: Any, name: str) -> int:
     return names.index(name) if name in names else len(names)
 
 
-def _steps(n: int) -> str:
-    """An env-step count to 3 significant digits: 2M for 2,001,920, 640k, 0.64k."""
-    return f"{n / 1e6:.3g}M" if n >= 1e6 else f"{n / 1e3:.3g}k"
-
-
 def _digits(env: str) -> int:
     return metric_digits(get_spec(env).game.score[0])
 
@@ -281,7 +284,7 @@ def runs_table(cells: list[Cell]) -> list[str]:
         d, metric = _digits(c.env), get_spec(c.env).game.score[0]
         paper = c.paper
         # budgets as printed: a resumed run's last rollout may end a few steps off the others'
-        steps = dict.fromkeys(_steps(s) for s in sorted({r.n_timesteps for r in c.runs}))
+        steps = dict.fromkeys(format_steps(s) for s in sorted({r.n_timesteps for r in c.runs}))
         lines.append(
             f"| {c.label} | {c.protocol} | {c.env} | {'/'.join(steps)} | {len(c.runs)} "
             f"| {metric} | "
@@ -548,7 +551,7 @@ def zoo_table(zoo: str, n_episodes: int, seed: int = EVAL_SEED, cells: list[Cell
         cell = by_key.get((run.algo, run.env))
         interval = f"{format_interval(cell.stats['stochastic']['iqm'], d)} ({len(cell.runs)} seeds)" if cell else "-"
         lines.append(
-            f"| {run.algo} | {run.env} | {_steps(run.n_timesteps)} | {run.seed} | {metric} | "
+            f"| {run.algo} | {run.env} | {format_steps(run.n_timesteps)} | {run.seed} | {metric} | "
             f"{format_value(sampled.mean(), d)} ± {format_value(sampled.std(), d)} | {format_value(greedy.mean(), d)} "
             f"| {interval} |"
         )

@@ -39,7 +39,7 @@ def test_effects_and_interaction_are_signed_so_that_positive_favours_the_first(t
     argv = [str(path), "--cells", *CELLS, "--rows", "TarMAC", "BEPAL", "--columns", "authors", "ours", "--reps", "300"]
     assert two_by_two.main(argv) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0] == "| pp: steps_to_capture, mean [95 % CI] | authors | ours | ours vs authors |"
+    assert lines[0] == "| pp: steps_to_capture at 5M env-steps, mean [95 % CI] | authors | ours | ours vs authors |"
     tarmac, bepal, treatment = lines[2].split(" | "), lines[3].split(" | "), lines[4].split(" | ")
     assert tarmac[1].startswith("`tarmac-a`: 37.00 [36.00, 38.00] (3 seeds)")
     assert tarmac[3].rstrip(" |") == effect("tarmac-b", "tarmac-a", 300)  # 37 -> 22 steps: 15.00 [...]
@@ -85,6 +85,15 @@ def test_bad_input_is_one_line_naming_it(tmp_path, capsys):
     assert "stochastic '' is not a number" in error([str(bare), "--cells", *CELLS])
     bare.write_text("label,env,stochastic\ntarmac-a,pp,nan\n")
     assert "must be a non-empty list of finite numbers" in error([str(bare), "--cells", *CELLS])
+
+
+def test_the_header_names_the_budget_of_the_scores(tmp_path, capsys):
+    path = tmp_path / "scores.csv"
+    write_scores(path, SCORES)  # every run at 5,000,000 env-steps
+    assert two_by_two.main([str(path), "--cells", *CELLS, "--reps", "100"]) == 0
+    assert capsys.readouterr().out.startswith("| pp: steps_to_capture at 5M env-steps, mean [95 % CI] |")
+    assert two_by_two.steps_span([1_000_012, 2_000_005, 1_000_012]) == "1M-2M"
+    assert two_by_two.steps_span([400_010]) == "400k"
 
 
 def test_a_cell_with_too_few_seeds_gives_no_effects_of_its_own(tmp_path, capsys):

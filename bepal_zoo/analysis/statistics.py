@@ -32,6 +32,11 @@ def metric_digits(metric: str) -> int:
     return 2 if metric == "steps_to_capture" else 3
 
 
+def format_steps(n: int) -> str:
+    """An env-step count to 3 significant digits: 2M for 2,001,920, 640k, 0.64k."""
+    return f"{n / 1e6:.3g}M" if n >= 1e6 else f"{n / 1e3:.3g}k"
+
+
 def format_value(value: float | None, digits: int) -> str:
     """``value`` to ``digits`` decimals; "-" for a missing or undefined one (None, NaN: a one-seed interval)."""
     return "-" if value is None or not np.isfinite(value) else f"{value + 0.0:.{digits}f}"  # + 0.0: no "-0.00"

@@ -33,6 +33,7 @@ from bepal_zoo.analysis.statistics import (
     check_scores,
     compare,
     format_interval,
+    format_steps,
     interval_estimates,
     interval_of,
     metric_digits,
@@ -61,6 +62,22 @@ def read_scores(path: str, mode: str = "stochastic") -> dict[tuple[str, str], np
     return {key: check_scores(f"{key[0]} on {key[1]}", values) for key, values in scores.items()}
 
 
+def read_env_steps(path: str) -> dict[tuple[str, str], list[int]]:
+    """``{(label, env): env-steps of each run's score}`` where the file has an ``env_steps`` column, else {}."""
+    steps: dict[tuple[str, str], list[int]] = {}
+    with open(path, newline="") as file:
+        for row in csv.DictReader(file):
+            if row.get("env_steps"):
+                steps.setdefault((row["label"], row["env"]), []).append(int(float(row["env_steps"])))
+    return steps
+
+
+def steps_span(steps: list[int]) -> str:
+    """``5M``, or ``1M-2M`` where the runs' scores were taken at different budgets."""
+    labels = list(dict.fromkeys(format_steps(s) for s in sorted(steps)))
+    return labels[0] if len(labels) == 1 else f"{labels[0]}-{labels[-1]}"
+
+
 def interaction_interval(
     cells: list[np.ndarray], higher_is_better: bool, reps: int, seed: int = 0
 ) -> tuple[float, float, float]:
@@ -83,8 +100,10 @@ def two_by_two(
     columns: list[str],
     reps: int,
     min_seeds: int = 3,
+    env_steps: dict[tuple[str, str], list[int]] | None = None,
 ) -> list[str]:
-    """The Markdown table of one env; ``labels`` = [A, B, C, D] (see the module docstring)."""
+    """The Markdown table of one env; ``labels`` = [A, B, C, D] (see the module docstring); ``env_steps``
+    (:func:`read_env_steps`) names the budget at which the scores were taken in the header."""
     missing = [label for label in labels if (label, env) not in scores]
     if missing:
         raise ValueError(f"No scores for {', '.join(map(repr, missing))} on {env!r} (in the file: {_known(scores)})")
@@ -111,7 +130,9 @@ def two_by_two(
     interaction = (
         "too few seeds" if few(a, b, c, d) else format_interval(interaction_interval([a, b, c, d], bool(higher), reps), digits)
     )
-    header = f"| {env}: {metric}, mean [95 % CI] | {columns[0]} | {columns[1]} | {columns[1]} vs {columns[0]} |"
+    steps = [n for label in labels for n in (env_steps or {}).get((label, env), [])]
+    at = f" at {steps_span(steps)} env-steps" if steps else ""
+    header = f"| {env}: {metric}{at}, mean [95 % CI] | {columns[0]} | {columns[1]} | {columns[1]} vs {columns[0]} |"
     return [
         header,
         "|---|---|---|---|",
@@ -150,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--reps and --min-seeds must be >= 1, got {args.reps} and {args.min_seeds}")
         if not os.path.isfile(args.scores):
             raise FileNotFoundError(f"No scores file {args.scores!r} (benchmark_table writes scores.csv in --out-dir)")
-        scores = read_scores(args.scores, args.mode)
+        scores, env_steps = read_scores(args.scores, args.mode), read_env_steps(args.scores)
         rows = args.rows or args.cells[:2]
         columns = args.columns or ["first setting", "second setting"]
         envs = args.envs or [
@@ -162,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         lines: list[str] = []
         for env in envs:
-            lines += [*two_by_two(scores, env, args.cells, rows, columns, args.reps, args.min_seeds), ""]
+            lines += [*two_by_two(scores, env, args.cells, rows, columns, args.reps, args.min_seeds, env_steps), ""]
         text = "\n".join(lines)
         if args.output:
             with atomic_open(args.output, "w") as file:
