@@ -4,6 +4,7 @@ python -m bepal_zoo.campaign campaigns/pp.yml --jobs 2          # start, or cont
 python -m bepal_zoo.campaign campaigns/pp.yml --status          # the status table, without training (beside a
                                                                 # campaign: its runs show as running)
 python -m bepal_zoo.campaign campaigns/pp.yml --pack            # copy what a fresh machine needs into the plan's pack folder
+python -m bepal_zoo.campaign campaigns/pp.yml --only bepal 'magic/pp_*' --jobs 2   # a part of the plan
 
 A plan (YAML) names the campaign, its run folder root and the runs::
 
@@ -30,6 +31,7 @@ import argparse
 import csv
 import ctypes
 import dataclasses
+import fnmatch
 import os
 import shlex
 import shutil
@@ -192,6 +194,16 @@ def read_plan(path: str, log_folder: str | None = None) -> Plan:
         raise ValueError(f"plan {path} lists these runs twice (give one a 'label'): {', '.join(duplicates)}")
     pack = raw.get("pack_folder")
     return Plan(name, root, os.path.abspath(os.path.expanduser(pack)) if pack else None, jobs)
+
+
+def select_runs(plan: Plan, patterns: list[str]) -> Plan:
+    """``plan`` with the runs whose label or ``label/env_seed`` name matches one of ``patterns`` (fnmatch)."""
+    for pattern in patterns:
+        if not any(fnmatch.fnmatchcase(job.label, pattern) or fnmatch.fnmatchcase(job.name, pattern) for job in plan.jobs):
+            labels = ", ".join(dict.fromkeys(job.label for job in plan.jobs))
+            raise ValueError(f"--only {pattern!r} matches no run of the plan; its labels: {labels} (runs: LABEL/ENV_SEED)")
+    jobs = [j for j in plan.jobs if any(fnmatch.fnmatchcase(j.label, p) or fnmatch.fnmatchcase(j.name, p) for p in patterns)]
+    return dataclasses.replace(plan, jobs=jobs)
 
 
 # ------------------------------------------------------------------------------------------ progress
@@ -441,6 +453,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--jobs", type=int, default=2, help="runs trained at the same time (one thread each)")
     parser.add_argument("--log-folder", default=None, help="root of the run folders (default: the plan's)")
     parser.add_argument("--report-every", type=float, default=300.0, help="seconds between printed status tables")
+    parser.add_argument(
+        "--only",
+        nargs="+",
+        default=None,
+        metavar="PATTERN",
+        help="only the runs whose label or label/env_seed matches (shell patterns: bepal-paper, 'magic*/pp_1')",
+    )
     action = parser.add_mutually_exclusive_group()
     action.add_argument(
         "--status", action="store_true", help="print the status table and exit (restores packed runs first, as training does)"
@@ -454,6 +473,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         plan = read_plan(args.plan, args.log_folder)
+        if args.only:
+            plan = select_runs(plan, args.only)
         if args.status:
             restore(plan)
             print(status_table(plan, {}))

@@ -146,6 +146,22 @@ def test_plan_hyperparams_reach_train_unchanged(tmp_path, capsys):
         campaign.read_plan(write_plan(tmp_path, [{"algo": "bepal", "env": "pp", "protocol": "authors"}]))
 
 
+def test_only_selects_runs_by_label_or_name_and_names_a_pattern_that_matches_none(tmp_path, capsys):
+    runs = [{"algo": "tarmac", "env": "pp", "seeds": [1, 2]}, {"algo": "bepal", "env": "pp-moving", "label": "bepal-x"}]
+    plan_path = write_plan(tmp_path, runs)
+
+    def trained(*patterns):
+        assert campaign.main([plan_path, "--dry-run", "--only", *patterns]) == 0
+        commands = [shlex.split(line) for line in capsys.readouterr().out.splitlines()]
+        return [os.path.relpath(c[c.index("--run-folder") + 1], tmp_path / "runs") for c in commands]
+
+    assert trained("bepal-x") == ["bepal-x/pp-moving_1"]
+    assert trained("tarmac/pp_2", "bepal*") == ["tarmac/pp_2", "bepal-x/pp-moving_1"]  # in plan order
+    assert trained("*") == ["tarmac/pp_1", "tarmac/pp_2", "bepal-x/pp-moving_1"]
+    assert campaign.main([plan_path, "--dry-run", "--only", "magic"]) == 2
+    assert "--only 'magic' matches no run of the plan; its labels: tarmac, bepal-x" in capsys.readouterr().err
+
+
 def test_a_packed_log_is_thinned_but_keeps_every_evaluation_and_the_last_row(tmp_path):
     source, target = tmp_path / "progress.csv", tmp_path / "packed.csv"
     header = "rollout/ep_rew_mean,time/total_timesteps,eval/mean_reward"
