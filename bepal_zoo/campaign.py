@@ -198,12 +198,15 @@ def read_plan(path: str, log_folder: str | None = None) -> Plan:
 
 def select_runs(plan: Plan, patterns: list[str]) -> Plan:
     """``plan`` with the runs whose label or ``label/env_seed`` name matches one of ``patterns`` (fnmatch)."""
+
+    def matches(job: Job, pattern: str) -> bool:
+        return fnmatch.fnmatchcase(job.label, pattern) or fnmatch.fnmatchcase(job.name, pattern)
+
     for pattern in patterns:
-        if not any(fnmatch.fnmatchcase(job.label, pattern) or fnmatch.fnmatchcase(job.name, pattern) for job in plan.jobs):
+        if not any(matches(job, pattern) for job in plan.jobs):
             labels = ", ".join(dict.fromkeys(job.label for job in plan.jobs))
             raise ValueError(f"--only {pattern!r} matches no run of the plan; its labels: {labels} (runs: LABEL/ENV_SEED)")
-    jobs = [j for j in plan.jobs if any(fnmatch.fnmatchcase(j.label, p) or fnmatch.fnmatchcase(j.name, p) for p in patterns)]
-    return dataclasses.replace(plan, jobs=jobs)
+    return dataclasses.replace(plan, jobs=[job for job in plan.jobs if any(matches(job, p) for p in patterns)])
 
 
 # ------------------------------------------------------------------------------------------ progress
