@@ -35,6 +35,9 @@ def test_the_first_evaluation_at_or_after_the_budget_in_the_mode_it_was_played(t
     assert rows["tarmac-a", "1"]["env_steps"] == "200005" and float(rows["tarmac-a", "1"]["stochastic"]) == 38.0
     assert rows["bepal-a", "1"]["stochastic"] == "" and float(rows["bepal-a", "1"]["greedy"]) == 25.0
     assert rows["bepal-a", "1"]["folder"] == "runs/bepal-a/pp_1"  # relative to the file, as benchmark_table writes it
+    assert at_budget.main(["-f", str(root), "--steps", "200000", "--average", "-o", str(out)]) == 0
+    rows = {(r["label"], r["seed"]): r for r in csv.DictReader(out.open())}  # the mean of the evaluations up to 200k
+    assert float(rows["tarmac-a", "1"]["stochastic"]) == 39.0 and float(rows["bepal-a", "1"]["greedy"]) == 32.0
     # past seed 2's last evaluation: that run is skipped with a warning, the others keep their later scores
     assert at_budget.main(["-f", str(root), "--steps", "250000", "-o", str(out)]) == 0
     rows = {(r["label"], r["seed"]): r for r in csv.DictReader(out.open())}

@@ -92,6 +92,8 @@ def test_the_header_names_the_budget_of_the_scores(tmp_path, capsys):
     write_scores(path, SCORES)  # every run at 5,000,000 env-steps
     assert two_by_two.main([str(path), "--cells", *CELLS, "--reps", "100"]) == 0
     assert capsys.readouterr().out.startswith("| pp: steps_to_capture at 5M env-steps, mean [95 % CI] |")
+    assert two_by_two.main([str(path), "--cells", *CELLS, "--reps", "100", "--title", "Fresh scores."]) == 0
+    assert capsys.readouterr().out.startswith("Fresh scores.\n\n| pp: steps_to_capture at 5M")
     assert two_by_two.steps_span([1_000_012, 2_000_005, 1_000_012]) == "1M-2M"
     assert two_by_two.steps_span([400_010]) == "400k"
 

@@ -10,7 +10,12 @@ A run's score at ``--steps`` is the mean of its env's score metric over the epis
 at or after ``--steps`` env-steps (``evaluations.npz``, written during training every ``--eval-freq``), in
 the column of the mode it evaluated with (``stochastic`` unless it ran with ``--deterministic-eval``). These
 are the runs' own evaluation games, not the fresh ones of ``benchmark_table``; a run that stopped before the
-budget is left out with a warning.
+budget is left out with a warning. ``--average`` scores each run by the mean of all its evaluations up to
+that one instead: with evaluations every ``--eval-freq``, the area under its learning curve per env-step (how
+fast it learned, in one number).
+
+python -m bepal_zoo.analysis.at_budget -f docs/results/paper-protocol/runs --steps 5000000 --average \
+    -o docs/results/paper-protocol/scores_5M_average.csv
 """
 
 from __future__ import annotations
@@ -27,9 +32,10 @@ from bepal_zoo.benchmark_table import SCORES_COLUMNS, find_runs
 from bepal_zoo.common.run_folder import atomic_open, load_evaluations
 
 
-def score_at(folder: str, metric: str, steps: int) -> tuple[int, float] | None:
-    """``(env-steps, mean metric)`` of the first evaluation of the run ``folder`` at or after ``steps``; None
-    where it stopped evaluating before them."""
+def score_at(folder: str, metric: str, steps: int, average: bool = False) -> tuple[int, float] | None:
+    """``(env-steps, mean metric)`` of the first evaluation of the run ``folder`` at or after ``steps`` (with
+    ``average``, the mean over every evaluation up to it, each the mean of its episodes); None where it stopped
+    evaluating before them."""
     evaluations = load_evaluations(folder)
     if metric not in evaluations:
         raise ValueError(f"No metric {metric!r} in {folder}/evaluations.npz; it has: {', '.join(evaluations)}")
@@ -37,17 +43,20 @@ def score_at(folder: str, metric: str, steps: int) -> tuple[int, float] | None:
     if not len(reached):
         return None
     first = int(reached[0])
-    return int(evaluations["timesteps"][first]), float(np.mean(evaluations[metric][first]))
+    means = [float(np.mean(episodes)) for episodes in evaluations[metric][: first + 1]]
+    return int(evaluations["timesteps"][first]), float(np.mean(means) if average else means[-1])
 
 
-def budget_rows(folders: list[str], steps: int, envs: list[str] | None = None, base: str = ".") -> list[dict[str, object]]:
+def budget_rows(
+    folders: list[str], steps: int, envs: list[str] | None = None, base: str = ".", average: bool = False
+) -> list[dict[str, object]]:
     """A scores row per finished run that reached ``steps``; ``folder`` relative to ``base`` (as benchmark_table's)."""
     rows = []
     for run in find_runs(folders, envs):
         if not os.path.isfile(os.path.join(run.folder, "evaluations.npz")):
             print(f"Skipping {run.folder}: no evaluations.npz (trained with --eval-freq 0?)", file=sys.stderr)
             continue
-        found = score_at(run.folder, get_spec(run.env).game.score[0], steps)
+        found = score_at(run.folder, get_spec(run.env).game.score[0], steps, average)
         if found is None:
             print(f"Skipping {run.folder}: no evaluation at or after {steps:,} env-steps", file=sys.stderr)
             continue
@@ -64,12 +73,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-f", "--folders", nargs="+", required=True, help="roots of run folders (<label>/<env>_<seed>/)")
     parser.add_argument("--steps", type=int, required=True, help="the budget in env-steps, e.g. 1000000")
     parser.add_argument("--envs", nargs="+", default=None, help="env ids (default: every env with finished runs)")
+    parser.add_argument("--average", action="store_true", help="the mean of all evaluations up to the budget")
     parser.add_argument("-o", "--output", required=True, help="the scores CSV to write")
     args = parser.parse_args(argv)
     try:
         if args.steps < 1:
             raise ValueError(f"--steps must be >= 1 env-step, got {args.steps}")
-        rows = budget_rows(args.folders, args.steps, args.envs, os.path.dirname(os.path.abspath(args.output)))
+        base = os.path.dirname(os.path.abspath(args.output))
+        rows = budget_rows(args.folders, args.steps, args.envs, base, args.average)
         if not rows:
             raise ValueError(f"No finished run under {', '.join(args.folders)} evaluated at or after {args.steps:,} env-steps")
         with atomic_open(args.output, "w") as file:

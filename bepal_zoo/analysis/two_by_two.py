@@ -158,6 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--reps", type=int, default=20_000, help="bootstrap replications")
     parser.add_argument("--min-seeds", type=int, default=3, help="seeds each cell needs for its effects to be given")
+    parser.add_argument("--title", default=None, help="a line above the tables, e.g. where the scores come from")
     parser.add_argument("-o", "--output", default=None, help="write the tables here (Markdown) instead of stdout")
     return parser
 
@@ -181,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(
                 f"No env has {args.mode} scores for all of {', '.join(args.cells)} (in the file: {_known(scores)})"
             )
-        lines: list[str] = []
+        lines: list[str] = [args.title, ""] if args.title else []
         for env in envs:
             lines += [*two_by_two(scores, env, args.cells, rows, columns, args.reps, args.min_seeds, env_steps), ""]
         text = "\n".join(lines)
