@@ -54,6 +54,7 @@ from bepal_zoo.utils import run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
 from bepal_zoo.analysis.statistics import (
     compare,
+    format_budgets,
     format_interval,
     format_steps,
     format_value,
@@ -283,10 +284,8 @@ def runs_table(cells: list[Cell]) -> list[str]:
     for c in cells:
         d, metric = _digits(c.env), get_spec(c.env).game.score[0]
         paper = c.paper
-        # budgets as printed: a resumed run's last rollout may end a few steps off the others'
-        steps = dict.fromkeys(format_steps(s) for s in sorted({r.n_timesteps for r in c.runs}))
         lines.append(
-            f"| {c.label} | {c.protocol} | {c.env} | {'/'.join(steps)} | {len(c.runs)} "
+            f"| {c.label} | {c.protocol} | {c.env} | {format_budgets([r.n_timesteps for r in c.runs])} | {len(c.runs)} "
             f"| {metric} | "
             f"{format_interval(c.stats['stochastic']['iqm'], d)} | {format_interval(c.stats['stochastic']['mean'], d)} | "
             f"{format_interval(c.stats['greedy']['iqm'], d)} | {format_value(paper, d)} |"

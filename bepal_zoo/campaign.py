@@ -234,15 +234,20 @@ def job_progress(job: Job) -> dict[str, Any]:
 
 def training_elsewhere(job: Job) -> bool:
     """Whether the process that ``job``'s status names is alive and training this run folder (another
-    campaign, or a train command typed by hand): ``--status`` then shows it as running. Linux (/proc) only."""
+    campaign, or a train command typed by hand): ``--status`` shows it as running, a campaign does not start
+    it again. Linux (/proc) only."""
     pid = run_folder.read_status(job.folder).get("pid")
     try:
         with open(f"/proc/{int(pid)}/cmdline", "rb") as file:  # type: ignore[arg-type]
             argv = file.read().decode(errors="replace").split("\0")
+        cwd = os.readlink(f"/proc/{int(pid)}/cwd")  # type: ignore[arg-type]
     except (OSError, TypeError, ValueError):
         return False  # no such process (or a pid from another machine), or no /proc
     folders = [argv[i + 1] for i, arg in enumerate(argv[:-1]) if arg == "--run-folder"]
-    return any("bepal_zoo" in arg for arg in argv) and any(os.path.abspath(f) == job.folder for f in folders)
+    folders += [arg.split("=", 1)[1] for arg in argv if arg.startswith("--run-folder=")]
+    own = os.path.realpath(job.folder)
+    trains = any(os.path.realpath(os.path.join(cwd, os.path.expanduser(f))) == own for f in folders)
+    return trains and any("bepal_zoo" in arg for arg in argv)
 
 
 def _duration(seconds: float | None) -> str:
@@ -263,7 +268,7 @@ def status_table(plan: Plan, states: dict[str, str]) -> str:
     for job in plan.jobs:
         p = job_progress(job)
         state = "finished" if p["finished"] else states.get(job.name, "started" if p["steps"] else "waiting")
-        if state == "started" and training_elsewhere(job):
+        if state in ("started", "waiting") and training_elsewhere(job):
             state = "running"
         score = "-" if p["score"] is None else f"{p['metric']} {p['score']:.3g}"
         fps = f"{p['fps']:.0f}" if state == "running" else "-"
@@ -306,15 +311,19 @@ def _tail(path: str, n: int = 5) -> str:
 TABLE_EVERY_S = 30.0
 
 
-def run_campaign(plan: Plan, n_jobs: int = 2, poll_s: float = 2.0, report_every_s: float = 300.0) -> dict[str, str]:
-    """Train every unfinished run of ``plan``, ``n_jobs`` at a time; returns each run's final state."""
+def run_campaign(
+    plan: Plan, n_jobs: int = 2, poll_s: float = 2.0, report_every_s: float = 300.0, only: list[Job] | None = None
+) -> dict[str, str]:
+    """Train every unfinished run of ``plan`` (of ``only``, a part of it, where given), ``n_jobs`` at a time;
+    returns each run's final state. The status table keeps every run of the plan."""
     if n_jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {n_jobs}")
-    restore(plan)
+    jobs = plan.jobs if only is None else only
+    restore(dataclasses.replace(plan, jobs=jobs))
     states: dict[str, str] = {}
-    pending = [job for job in plan.jobs if not job_progress(job)["finished"]]
+    pending = [job for job in jobs if not job_progress(job)["finished"]]
     print(
-        f"Campaign {plan.name}: {len(plan.jobs) - len(pending)} of {len(plan.jobs)} runs finished, "
+        f"Campaign {plan.name}: {len(jobs) - len(pending)} of {len(jobs)} runs finished, "
         f"{len(pending)} to train, {n_jobs} at a time, in {plan.log_folder}",
         flush=True,
     )
@@ -334,6 +343,10 @@ def run_campaign(plan: Plan, n_jobs: int = 2, poll_s: float = 2.0, report_every_
             changed = False  # a run started or ended: the table is rewritten at once, else every TABLE_EVERY_S
             while pending and len(running) < n_jobs:
                 job = pending.pop(0)
+                if training_elsewhere(job):  # another campaign trains it: its lock would fail this one
+                    pid = run_folder.read_status(job.folder)["pid"]
+                    print(f"{job.name}: trained by another process (pid {pid}), skipped", flush=True)
+                    continue
                 running[job.name] = (job, start(job))
                 states[job.name], changed = "running", True
             time.sleep(poll_s)
@@ -461,7 +474,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         metavar="PATTERN",
-        help="only the runs whose label or label/env_seed matches (shell patterns: bepal-paper, 'magic*/pp_1')",
+        help="only the runs whose label or label/env_seed matches (shell patterns: bepal-paper, 'magic*/pp_1'; "
+        "give the plan first)",
     )
     action = parser.add_mutually_exclusive_group()
     action.add_argument(
@@ -475,9 +489,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        plan = read_plan(args.plan, args.log_folder)
-        if args.only:
-            plan = select_runs(plan, args.only)
+        full = read_plan(args.plan, args.log_folder)
+        plan = select_runs(full, args.only) if args.only else full
         if args.status:
             restore(plan)
             print(status_table(plan, {}))
@@ -488,7 +501,7 @@ def main(argv: list[str] | None = None) -> int:
             for job in plan.jobs:  # copy-pasteable: quoted where a value holds spaces (flow-style hyperparams)
                 print(shlex.join(["python", *job.command()[1:]]))
         else:
-            states = run_campaign(plan, args.jobs, report_every_s=args.report_every)
+            states = run_campaign(full, args.jobs, report_every_s=args.report_every, only=plan.jobs)
             return 1 if "failed" in states.values() else 0
     except (ValueError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)

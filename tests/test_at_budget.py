@@ -38,6 +38,9 @@ def test_the_first_evaluation_at_or_after_the_budget_in_the_mode_it_was_played(t
     assert at_budget.main(["-f", str(root), "--steps", "200000", "--average", "-o", str(out)]) == 0
     rows = {(r["label"], r["seed"]): r for r in csv.DictReader(out.open())}  # the mean of the evaluations up to 200k
     assert float(rows["tarmac-a", "1"]["stochastic"]) == 39.0 and float(rows["bepal-a", "1"]["greedy"]) == 32.0
+    assert rows["tarmac-a", "1"]["scoring"] == "mean of the training evaluations up to"
+    budgets = two_by_two.read_budgets(str(out))  # what two_by_two's header says of these scores
+    assert two_by_two.budget_phrase(budgets["tarmac-a", "pp"]) == " (mean of the training evaluations up to 200k env-steps)"
     # past seed 2's last evaluation: that run is skipped with a warning, the others keep their later scores
     assert at_budget.main(["-f", str(root), "--steps", "250000", "-o", str(out)]) == 0
     rows = {(r["label"], r["seed"]): r for r in csv.DictReader(out.open())}

@@ -201,3 +201,26 @@ def test_status_shows_a_run_another_process_trains_as_running(tmp_path):
     assert f"| {job.name} | started | 640 |" in campaign.status_table(plan, {})
     run_folder.write_status(job.folder, timesteps=640, pid=os.getpid(), finished=False)  # a live pid, another command
     assert not campaign.training_elsewhere(job)
+    # a relative --run-folder=... given in the trainer's own working directory names the same run
+    relative = os.path.relpath(job.folder, tmp_path)
+    trainer = subprocess.Popen(
+        [sys.executable, "-c", "import time; time.sleep(60)", "-m", "bepal_zoo.train", f"--run-folder={relative}"],
+        cwd=tmp_path,
+    )
+    try:
+        run_folder.write_status(job.folder, timesteps=0, pid=trainer.pid, finished=False)
+        assert campaign.training_elsewhere(job)
+        assert f"| {job.name} | running | 0 |" in campaign.status_table(plan, {})  # just started: not "waiting"
+        # and a campaign does not start it a second time (its lock would fail the run)
+        assert campaign.run_campaign(plan, poll_s=0.01) == {}
+    finally:
+        trainer.kill()
+        trainer.wait()
+
+
+def test_a_campaign_of_some_runs_keeps_every_run_in_its_status_table(tmp_path):
+    runs = [{"algo": "tarmac", "env": "pp"}, {"algo": "bepal", "env": "pp", "label": "bepal-x"}]
+    plan_path = write_plan(tmp_path, runs, n_timesteps=640, save_freq=640, eval_freq=640)
+    assert campaign.main([plan_path, "--only", "bepal-x", "--report-every", "0"]) == 0
+    table = (tmp_path / "runs" / "status.md").read_text()
+    assert "| bepal-x/pp_1 | finished |" in table and "| tarmac/pp_1 | waiting | 0 |" in table

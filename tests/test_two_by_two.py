@@ -94,8 +94,10 @@ def test_the_header_names_the_budget_of_the_scores(tmp_path, capsys):
     assert capsys.readouterr().out.startswith("| pp: steps_to_capture at 5M env-steps, mean [95 % CI] |")
     assert two_by_two.main([str(path), "--cells", *CELLS, "--reps", "100", "--title", "Fresh scores."]) == 0
     assert capsys.readouterr().out.startswith("Fresh scores.\n\n| pp: steps_to_capture at 5M")
-    assert two_by_two.steps_span([1_000_012, 2_000_005, 1_000_012]) == "1M-2M"
-    assert two_by_two.steps_span([400_010]) == "400k"
+    assert two_by_two.budget_phrase([(1_000_012, "at"), (2_000_005, "at"), (1_000_012, "at")]) == " at 1M/2M env-steps"
+    up_to = "mean of the training evaluations up to"
+    assert two_by_two.budget_phrase([(400_010, up_to)]) == f" ({up_to} 400k env-steps)"
+    assert two_by_two.budget_phrase([]) == ""
 
 
 def test_a_cell_with_too_few_seeds_gives_no_effects_of_its_own(tmp_path, capsys):

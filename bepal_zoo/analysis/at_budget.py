@@ -31,6 +31,10 @@ from bepal_envs import get_spec
 from bepal_zoo.benchmark_table import SCORES_COLUMNS, find_runs
 from bepal_zoo.common.run_folder import atomic_open, load_evaluations
 
+#: scores.csv's columns, and how the score was taken (two_by_two names it in its header)
+COLUMNS = (*SCORES_COLUMNS, "scoring")
+SCORING = {False: "training evaluation at", True: "mean of the training evaluations up to"}
+
 
 def score_at(folder: str, metric: str, steps: int, average: bool = False) -> tuple[int, float] | None:
     """``(env-steps, mean metric)`` of the first evaluation of the run ``folder`` at or after ``steps`` (with
@@ -63,7 +67,7 @@ def budget_rows(
         mode = "greedy" if run.deterministic_eval else "stochastic"
         row: dict[str, object] = {"label": run.label, "algo": run.algo, "env": run.env, "seed": run.seed}
         row |= {"env_steps": found[0], "stochastic": "", "greedy": "", mode: round(found[1], 4)}
-        row["folder"] = os.path.relpath(run.folder, base)
+        row["folder"], row["scoring"] = os.path.relpath(run.folder, base), SCORING[average]
         rows.append(row)
     return rows
 
@@ -84,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         if not rows:
             raise ValueError(f"No finished run under {', '.join(args.folders)} evaluated at or after {args.steps:,} env-steps")
         with atomic_open(args.output, "w") as file:
-            writer = csv.DictWriter(file, fieldnames=SCORES_COLUMNS, lineterminator="\n")
+            writer = csv.DictWriter(file, fieldnames=COLUMNS, lineterminator="\n")
             writer.writeheader()
             writer.writerows(rows)
     except (ValueError, FileNotFoundError) as error:

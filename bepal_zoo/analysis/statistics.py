@@ -37,6 +37,12 @@ def format_steps(n: int) -> str:
     return f"{n / 1e6:.3g}M" if n >= 1e6 else f"{n / 1e3:.3g}k"
 
 
+def format_budgets(steps: list[int]) -> str:
+    """The distinct budgets of some runs as printed, in order: ``5M``, ``1M/2M`` (a resumed run's last rollout
+    may end a few steps off the others', which rounds away)."""
+    return "/".join(dict.fromkeys(format_steps(n) for n in sorted(steps)))
+
+
 def format_value(value: float | None, digits: int) -> str:
     """``value`` to ``digits`` decimals; "-" for a missing or undefined one (None, NaN: a one-seed interval)."""
     return "-" if value is None or not np.isfinite(value) else f"{value + 0.0:.{digits}f}"  # + 0.0: no "-0.00"

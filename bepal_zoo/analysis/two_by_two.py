@@ -32,8 +32,8 @@ from bepal_zoo.analysis.statistics import (
     bootstrap,
     check_scores,
     compare,
+    format_budgets,
     format_interval,
-    format_steps,
     interval_estimates,
     interval_of,
     metric_digits,
@@ -62,20 +62,28 @@ def read_scores(path: str, mode: str = "stochastic") -> dict[tuple[str, str], np
     return {key: check_scores(f"{key[0]} on {key[1]}", values) for key, values in scores.items()}
 
 
-def read_env_steps(path: str) -> dict[tuple[str, str], list[int]]:
-    """``{(label, env): env-steps of each run's score}`` where the file has an ``env_steps`` column, else {}."""
-    steps: dict[tuple[str, str], list[int]] = {}
+def read_budgets(path: str) -> dict[tuple[str, str], list[tuple[int, str]]]:
+    """``{(label, env): [(env-steps, scoring)]}`` of each run's score where the file has an ``env_steps`` column
+    (``scoring``: at_budget's "training evaluation at" or "mean of the training evaluations up to"; "at", the
+    final score of a run of that many env-steps, otherwise)."""
+    budgets: dict[tuple[str, str], list[tuple[int, str]]] = {}
     with open(path, newline="") as file:
         for row in csv.DictReader(file):
             if row.get("env_steps"):
-                steps.setdefault((row["label"], row["env"]), []).append(int(float(row["env_steps"])))
-    return steps
+                scoring = row.get("scoring") or "at"
+                budgets.setdefault((row["label"], row["env"]), []).append((int(float(row["env_steps"])), scoring))
+    return budgets
 
 
-def steps_span(steps: list[int]) -> str:
-    """``5M``, or ``1M-2M`` where the runs' scores were taken at different budgets."""
-    labels = list(dict.fromkeys(format_steps(s) for s in sorted(steps)))
-    return labels[0] if len(labels) == 1 else f"{labels[0]}-{labels[-1]}"
+def budget_phrase(budgets: list[tuple[int, str]]) -> str:
+    """`` at 5M env-steps``, `` (mean of the training evaluations up to 1M/2M env-steps)``, or nothing."""
+    if not budgets:
+        return ""
+    steps = format_budgets([n for n, _ in budgets])
+    scorings = list(dict.fromkeys(scoring for _, scoring in budgets))
+    if scorings == ["at"]:
+        return f" at {steps} env-steps"
+    return f" ({' / '.join(scorings)} {steps} env-steps)"
 
 
 def interaction_interval(
@@ -100,10 +108,10 @@ def two_by_two(
     columns: list[str],
     reps: int,
     min_seeds: int = 3,
-    env_steps: dict[tuple[str, str], list[int]] | None = None,
+    budgets: dict[tuple[str, str], list[tuple[int, str]]] | None = None,
 ) -> list[str]:
-    """The Markdown table of one env; ``labels`` = [A, B, C, D] (see the module docstring); ``env_steps``
-    (:func:`read_env_steps`) names the budget at which the scores were taken in the header."""
+    """The Markdown table of one env; ``labels`` = [A, B, C, D] (see the module docstring); ``budgets``
+    (:func:`read_budgets`) name in the header the budget at which the scores were taken, and how."""
     missing = [label for label in labels if (label, env) not in scores]
     if missing:
         raise ValueError(f"No scores for {', '.join(map(repr, missing))} on {env!r} (in the file: {_known(scores)})")
@@ -130,8 +138,7 @@ def two_by_two(
     interaction = (
         "too few seeds" if few(a, b, c, d) else format_interval(interaction_interval([a, b, c, d], bool(higher), reps), digits)
     )
-    steps = [n for label in labels for n in (env_steps or {}).get((label, env), [])]
-    at = f" at {steps_span(steps)} env-steps" if steps else ""
+    at = budget_phrase([b for label in labels for b in (budgets or {}).get((label, env), [])])
     header = f"| {env}: {metric}{at}, mean [95 % CI] | {columns[0]} | {columns[1]} | {columns[1]} vs {columns[0]} |"
     return [
         header,
@@ -172,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--reps and --min-seeds must be >= 1, got {args.reps} and {args.min_seeds}")
         if not os.path.isfile(args.scores):
             raise FileNotFoundError(f"No scores file {args.scores!r} (benchmark_table writes scores.csv in --out-dir)")
-        scores, env_steps = read_scores(args.scores, args.mode), read_env_steps(args.scores)
+        scores, budgets = read_scores(args.scores, args.mode), read_budgets(args.scores)
         rows = args.rows or args.cells[:2]
         columns = args.columns or ["first setting", "second setting"]
         envs = args.envs or [
@@ -184,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         lines: list[str] = [args.title, ""] if args.title else []
         for env in envs:
-            lines += [*two_by_two(scores, env, args.cells, rows, columns, args.reps, args.min_seeds, env_steps), ""]
+            lines += [*two_by_two(scores, env, args.cells, rows, columns, args.reps, args.min_seeds, budgets), ""]
         text = "\n".join(lines)
         if args.output:
             with atomic_open(args.output, "w") as file:
