@@ -232,22 +232,22 @@ def job_progress(job: Job) -> dict[str, Any]:
     }
 
 
-def training_elsewhere(job: Job) -> bool:
-    """Whether the process that ``job``'s status names is alive and training this run folder (another
-    campaign, or a train command typed by hand): ``--status`` shows it as running, a campaign does not start
-    it again. Linux (/proc) only."""
+def trainer_elsewhere(job: Job) -> int | None:
+    """The pid of the process that ``job``'s status names, where it is alive and training this run folder
+    (another campaign, or a train command typed by hand), else None: ``--status`` shows the run as running,
+    a campaign does not start it again. Linux (/proc) only."""
     pid = run_folder.read_status(job.folder).get("pid")
     try:
         with open(f"/proc/{int(pid)}/cmdline", "rb") as file:  # type: ignore[arg-type]
             argv = file.read().decode(errors="replace").split("\0")
         cwd = os.readlink(f"/proc/{int(pid)}/cwd")  # type: ignore[arg-type]
     except (OSError, TypeError, ValueError):
-        return False  # no such process (or a pid from another machine), or no /proc
+        return None  # no such process (or a pid from another machine), or no /proc
     folders = [argv[i + 1] for i, arg in enumerate(argv[:-1]) if arg == "--run-folder"]
     folders += [arg.split("=", 1)[1] for arg in argv if arg.startswith("--run-folder=")]
     own = os.path.realpath(job.folder)
     trains = any(os.path.realpath(os.path.join(cwd, os.path.expanduser(f))) == own for f in folders)
-    return trains and any("bepal_zoo" in arg for arg in argv)
+    return int(pid) if trains and any("bepal_zoo" in arg for arg in argv) else None  # type: ignore[arg-type]
 
 
 def _duration(seconds: float | None) -> str:
@@ -268,7 +268,7 @@ def status_table(plan: Plan, states: dict[str, str]) -> str:
     for job in plan.jobs:
         p = job_progress(job)
         state = "finished" if p["finished"] else states.get(job.name, "started" if p["steps"] else "waiting")
-        if state in ("started", "waiting") and training_elsewhere(job):
+        if state in ("started", "waiting") and trainer_elsewhere(job) is not None:
             state = "running"
         score = "-" if p["score"] is None else f"{p['metric']} {p['score']:.3g}"
         fps = f"{p['fps']:.0f}" if state == "running" else "-"
@@ -343,8 +343,8 @@ def run_campaign(
             changed = False  # a run started or ended: the table is rewritten at once, else every TABLE_EVERY_S
             while pending and len(running) < n_jobs:
                 job = pending.pop(0)
-                if training_elsewhere(job):  # another campaign trains it: its lock would fail this one
-                    pid = run_folder.read_status(job.folder)["pid"]
+                pid = trainer_elsewhere(job)
+                if pid is not None:  # another campaign trains it: its lock would fail this one
                     print(f"{job.name}: trained by another process (pid {pid}), skipped", flush=True)
                     continue
                 running[job.name] = (job, start(job))

@@ -192,15 +192,15 @@ def test_status_shows_a_run_another_process_trains_as_running(tmp_path):
     )
     try:
         run_folder.write_status(job.folder, timesteps=640, n_timesteps=3200, fps=100.0, pid=trainer.pid, finished=False)
-        assert campaign.training_elsewhere(job)
+        assert campaign.trainer_elsewhere(job) == trainer.pid
         assert f"| {job.name} | running | 640 | 3,200 | 100 |" in campaign.status_table(plan, {})
     finally:
         trainer.kill()
         trainer.wait()
-    assert not campaign.training_elsewhere(job)  # the pid is gone: started, to be continued
+    assert campaign.trainer_elsewhere(job) is None  # the pid is gone: started, to be continued
     assert f"| {job.name} | started | 640 |" in campaign.status_table(plan, {})
     run_folder.write_status(job.folder, timesteps=640, pid=os.getpid(), finished=False)  # a live pid, another command
-    assert not campaign.training_elsewhere(job)
+    assert campaign.trainer_elsewhere(job) is None
     # a relative --run-folder=... given in the trainer's own working directory names the same run
     relative = os.path.relpath(job.folder, tmp_path)
     trainer = subprocess.Popen(
@@ -209,7 +209,7 @@ def test_status_shows_a_run_another_process_trains_as_running(tmp_path):
     )
     try:
         run_folder.write_status(job.folder, timesteps=0, pid=trainer.pid, finished=False)
-        assert campaign.training_elsewhere(job)
+        assert campaign.trainer_elsewhere(job) == trainer.pid
         assert f"| {job.name} | running | 0 |" in campaign.status_table(plan, {})  # just started: not "waiting"
         # and a campaign does not start it a second time (its lock would fail the run)
         assert campaign.run_campaign(plan, poll_s=0.01) == {}

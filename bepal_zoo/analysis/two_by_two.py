@@ -50,8 +50,8 @@ def read_scores(path: str, mode: str = "stochastic") -> dict[tuple[str, str], np
         missing = [column for column in ("label", "env", mode) if column not in (reader.fieldnames or [])]
         if missing:
             raise ValueError(f"{path} has no column {', '.join(missing)}; it has: {', '.join(reader.fieldnames or [])}")
+        other = "greedy" if mode == "stochastic" else "stochastic"
         for number, row in enumerate(reader, 2):
-            other = "greedy" if mode == "stochastic" else "stochastic"
             if row[mode] == "" and row.get(other):  # played in the other mode only (at_budget's greedy runs)
                 continue
             try:

@@ -404,14 +404,13 @@ class BEPAL(OnPolicyAlgorithm):
                         vector_loss = vector_belief_loss(decoder, features, data.vector_targets, mask, out.living)
                         loss = loss + self.aux_coef * self.vector_coef * vector_loss
                         log("vector_loss", vector_loss)
-                    grid = None
                     if data.grid_targets is not None:
                         grid = self.policy.decode_grid(features, cells, buffer.grid_steps, out.living, data.alive.shape)
-                    if grid is not None and data.grid_targets is not None:
-                        grid_mask = mask[th.as_tensor(np.flatnonzero(buffer.grid_steps))]
-                        grid_loss = masked_mse(grid, data.grid_targets, grid_mask)
-                        loss = loss + self.aux_coef * self.grid_coef * grid_loss
-                        log("grid_loss", grid_loss)
+                        if grid is not None:  # None: no grid decoder, or no step of this rollout decodes the grid
+                            grid_mask = mask[th.as_tensor(np.flatnonzero(buffer.grid_steps))]
+                            grid_loss = masked_mse(grid, data.grid_targets, grid_mask)
+                            loss = loss + self.aux_coef * self.grid_coef * grid_loss
+                            log("grid_loss", grid_loss)
                 if imitation_coef > 0 and data.teacher_actions is not None and data.teacher_mask is not None:
                     taught = mask * data.teacher_mask.unsqueeze(-1).float()
                     imitation_loss = teacher_kl(out.action_log_probs, data.teacher_actions, taught)
