@@ -213,7 +213,8 @@ def test_every_paper_protocol_entry_builds_the_authors_training(algo):
         read_hyperparams(algo, "pp", protocol="authors")
 
 
-# the authors' belief weights per element of their summed squared errors (REFERENCE: PP 0.5 * vector +
+# the authors' belief weights per element of their summed squared errors (their code's
+# loss: PP 0.5 * vector +
 # 0.01 / N * grid, TJ vector / (N (N + 2)), RWARE 0.01 * vector)
 AUTHORS_VECTOR_WEIGHT = {"pp": lambda n: 0.5, "tj-hard": lambda n: 1 / (n * (n + 2)), "rware": lambda n: 0.01}
 

@@ -1,6 +1,7 @@
 """bepal_envs: batched multi-agent grid environments for communication-based MARL.
 
-Depends on numpy, gymnasium and pettingzoo only (never torch, never bepal_zoo).
+Depends on numpy, gymnasium, pettingzoo and threadpoolctl only (never torch, never bepal_zoo); the warehouse
+and football ids also need rware and gfootball.
 
 >>> from bepal_envs import make_env, make_vec_env, list_envs
 >>> env = make_env("pp-moving")                  # PettingZoo ParallelEnv, one game

@@ -1,6 +1,6 @@
 """Speed and random-policy statistics of the environments.
 
-    python -m bepal_envs.speed                       # every id, B=256
+    python -m bepal_envs.speed                       # every id but grf-3v1, B=256
     python -m bepal_envs.speed --envs pp-moving tj-hard --n-envs 256 --steps 400
     python -m bepal_envs.speed --envs grf-3v1 --n-envs 16 --steps 100 --single-steps 400
 
@@ -74,7 +74,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--single-steps", type=int, default=2000, help="steps of the single-game loop")
     args = parser.parse_args(argv)
     for env_id in args.envs:
-        get_spec(env_id)  # fails early, naming the valid ids
+        try:
+            get_spec(env_id)
+        except ValueError as error:  # one usage line naming the valid ids, not a traceback
+            parser.error(str(error))
     print(f"{'env':<16}{'batched env-steps/s':>21}{'single env-steps/s':>20}  random policy (means over episodes)")
     for env_id in args.envs:
         batched, stats = batched_speed(env_id, args.n_envs, args.steps)
