@@ -50,7 +50,7 @@ from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import check_obs, evaluate_team_policy
 from bepal_zoo.common.run_folder import atomic_open, compact_model, read_status
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import run_env_kwargs
+from bepal_zoo.utils import label_pair, run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
 from bepal_zoo.analysis.statistics import (
     compare,
@@ -595,13 +595,6 @@ def write_table(out_dir: str, stem: str, markdown: list[str], header: list[str],
     write_csv(os.path.join(out_dir, f"{stem}.csv"), header, rows)
 
 
-def _pair(text: str) -> tuple[str, str]:
-    first, sep, second = text.partition(":")
-    if not (sep and first and second):
-        raise argparse.ArgumentTypeError(f"a pair is FIRST:SECOND (two run labels), got {text!r}")
-    return first, second
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-f", "--folder", nargs="+", required=True, help="roots of run folders (<label>/<env>_<N>/)")
@@ -633,7 +626,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--pairs",
         nargs="+",
         default=[],
-        type=_pair,
+        type=label_pair,
         metavar="FIRST:SECOND",
         help="more labels to compare (beside the Table 1 pairs), e.g. tarmac-paper-masked:tarmac-paper",
     )

@@ -29,19 +29,27 @@ from stable_baselines3.common.utils import set_random_seed
 from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.policies import CommActorCriticPolicy
-from bepal_zoo.common.evaluation import EpisodeQuota, check_obs, play_team_policy
+from bepal_zoo.common.evaluation import METRIC_NAMES, EpisodeQuota, check_obs, play_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import add_run_arguments, check_video, find_run, model_path, run_env_kwargs, write_gif, write_video
-
-METRIC_NAMES = {"r": "r (team return)", "l": "l (length)"}
+from bepal_zoo.utils import (
+    add_run_arguments,
+    check_video,
+    find_run,
+    model_path,
+    run_env_kwargs,
+    write_gif,
+    write_video,
+    exit_with_error,
+    positive_int,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_arguments(parser)
     parser.add_argument("-n", "--n-timesteps", type=int, default=0, help="stop after this many steps (0: no limit)")
-    parser.add_argument("--n-episodes", type=int, default=10, help="episodes to play")
-    parser.add_argument("--n-envs", type=int, default=1, help="games played at once")
+    parser.add_argument("--n-episodes", type=positive_int, default=10, help="episodes to play")
+    parser.add_argument("--n-envs", type=positive_int, default=1, help="games played at once")
     parser.add_argument("--no-render", action="store_true", help="do not print the game as text")
     parser.add_argument("--gif", default=None, metavar="PATH", help="record game 0's first episode as a GIF")
     parser.add_argument("--video", default=None, metavar="PATH", help="the same as mp4 (needs imageio and imageio-ffmpeg)")
@@ -98,8 +106,6 @@ def enjoy(argv: list[str] | None = None) -> dict[str, np.ndarray]:
         they finished
     """
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
-    if args.n_episodes < 1 or args.n_envs < 1:
-        raise ValueError(f"--n-episodes and --n-envs must be >= 1, got {args.n_episodes} and {args.n_envs}")
     if args.video:
         check_video()
     run = find_run(args.folder, args.algo, args.env, args.exp_id)
@@ -133,4 +139,4 @@ if __name__ == "__main__":
     try:
         enjoy()
     except (FileNotFoundError, ValueError, RuntimeError) as error:
-        sys.exit(f"error: {error}")
+        exit_with_error(error)

@@ -181,11 +181,10 @@ class ExperimentManager:
                 self.zoo["policy"],
                 env,
                 seed=self.worker_seed,
-                tensorboard_log=self.args.tensorboard_log or None,
                 verbose=self.args.verbose if self.is_main else 0,
                 **model_kwargs,
             )
-        model.set_logger(self.make_logger())
+        model.set_logger(self.make_logger())  # SB3 then ignores tensorboard_log: make_logger writes TensorBoard
         return model
 
     def make_logger(self) -> Logger:
@@ -265,7 +264,6 @@ class ExperimentManager:
                 log_interval=max(getattr(self.args, "log_interval", -1), 1),
                 progress_bar=self.args.progress and self.is_main,
                 reset_num_timesteps=not (self.args.trained_agent or resumed),
-                tb_log_name=f"{self.env_id}_{os.path.basename(self.save_path)}" if self.is_main else self.env_id,
             )
         except KeyboardInterrupt:
             if self.is_main and self.checkpoint_callback is not None and self.run_dir:

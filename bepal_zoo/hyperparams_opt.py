@@ -13,6 +13,7 @@ from typing import Any
 import optuna
 
 from bepal_envs import get_spec
+from bepal_envs.core import choice_error
 from bepal_zoo.utils import ALGOS
 
 
@@ -53,9 +54,9 @@ SEARCH_SPACES = ("all", "belief")
 def sample_params(trial: optuna.Trial, algo: str, env_id: str, space: str = "all") -> dict[str, Any]:
     """Raw values for ``algo`` (a preset of :data:`bepal_zoo.utils.ALGOS`) on ``env_id`` over ``space``."""
     if algo not in ALGOS:
-        raise ValueError(f"Unknown algo {algo!r}; valid choices: {', '.join(ALGOS)}")
+        raise choice_error("algo", algo, ALGOS)
     if space not in SEARCH_SPACES:
-        raise ValueError(f"Unknown search space {space!r}; valid choices: {', '.join(SEARCH_SPACES)}")
+        raise choice_error("search space", space, SEARCH_SPACES)
     if space == "belief" and not ALGOS[algo]["aux"]:
         raise ValueError(f"--search-space belief: {algo} has no belief loss; use a belief preset (bepal, bepal_graph)")
     params = sample_rl_params(trial) if space == "all" else {}

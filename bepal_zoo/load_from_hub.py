@@ -18,7 +18,7 @@ import shutil
 import sys
 
 from bepal_envs import list_envs
-from bepal_zoo.utils import DEFAULT_FOLDER, env_id
+from bepal_zoo.utils import DEFAULT_FOLDER, env_id_type, exit_with_error
 from bepal_zoo.hub import (
     LocalEntryNotFoundError,
     RepositoryNotFoundError,
@@ -33,7 +33,7 @@ from bepal_zoo.utils import ALGOS, get_latest_run_id, reserve_run_folder
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
-    parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
+    parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help=f"one of {', '.join(list_envs())}")
     parser.add_argument("-orga", "--organization", required=True, help="Hub user or organization of the repo")
     parser.add_argument("--repo-name", default=None, help="repo name (default <algo>-<env>)")
     parser.add_argument("-f", "--folder", default=DEFAULT_FOLDER, help="root of the run folders (enjoy's -f)")
@@ -119,4 +119,4 @@ if __name__ == "__main__":
     try:
         load_from_hub()
     except (FileNotFoundError, FileExistsError, ValueError) as error:
-        sys.exit(f"error: {error}")
+        exit_with_error(error)

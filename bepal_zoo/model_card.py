@@ -8,11 +8,10 @@ from typing import Any
 import numpy as np
 
 from bepal_envs import get_spec
+from bepal_zoo.common.evaluation import METRIC_NAMES
 from bepal_zoo.hub import EvalResult, ModelCardData
 from bepal_zoo.plots import ALGO_LABELS
 from bepal_zoo.utils import ALGOS
-
-METRIC_NAMES = {"r": "r (team return)", "l": "l (length)"}
 
 
 def read_text(path: str, missing: str) -> str:

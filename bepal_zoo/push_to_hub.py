@@ -30,7 +30,7 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import evaluate_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import env_id, find_run, model_path, run_env_kwargs
+from bepal_zoo.utils import env_id_type, exit_with_error, find_run, model_path, positive_int, run_env_kwargs
 from bepal_zoo.hub import NETWORK_ERRORS, HfApi, HfHubHTTPError, repo_id, run_files
 from bepal_zoo.model_card import model_card
 from bepal_zoo.utils import ALGOS
@@ -39,7 +39,7 @@ from bepal_zoo.utils import ALGOS
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
-    parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
+    parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help=f"one of {', '.join(list_envs())}")
     parser.add_argument("-f", "--folder", default="logs", help="root of the run folders")
     parser.add_argument("--exp-id", type=int, default=0, help="N of the run folder <env>_<N> (0: the latest)")
     parser.add_argument("-orga", "--organization", required=True, help="Hub user or organization of the repo")
@@ -48,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--local-repo", default=None, metavar="PATH", help="write the repo's files to PATH, no upload")
     parser.add_argument("--private", action="store_true", help="create the repo private")
     parser.add_argument("--token", default=None, help="Hub token (default: hf auth login's, or HF_TOKEN)")
-    parser.add_argument("--n-episodes", type=int, default=10, help="episodes played for the model card's metrics")
+    parser.add_argument("--n-episodes", type=positive_int, default=10, help="episodes played for the model card's metrics")
     parser.add_argument("--n-envs", type=int, default=0, help="games played at once (0: one per episode, <= 64)")
     parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the evaluation games and actions")
@@ -112,8 +112,8 @@ def upload(folder: str, repo: str, env: str, message: str, private: bool = False
 def push_to_hub(argv: list[str] | None = None) -> str:
     """Run ``python -m bepal_zoo.push_to_hub`` with ``argv``; returns the repo's URL or the ``--local-repo`` path."""
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
-    if args.n_episodes < 1 or args.n_envs < 0:
-        raise ValueError(f"--n-episodes must be >= 1 and --n-envs >= 0, got {args.n_episodes} and {args.n_envs}")
+    if args.n_envs < 0:
+        raise ValueError(f"--n-envs must be >= 0 (0: one game per episode), got {args.n_envs}")
     args.n_envs = args.n_envs or min(args.n_episodes, 64)
     repo = repo_id(args.organization, args.algo, args.env, args.repo_name)
     run = find_run(args.folder, args.algo, args.env, args.exp_id)
@@ -146,4 +146,4 @@ if __name__ == "__main__":
     try:
         push_to_hub()
     except (FileNotFoundError, FileExistsError, PermissionError, ConnectionError, ValueError) as error:
-        sys.exit(f"error: {error}")
+        exit_with_error(error)

@@ -38,7 +38,7 @@ from bepal_envs.traffic_junction import TrafficJunction
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import parse_key_values
+from bepal_zoo.utils import env_id_type, parse_key_values, positive_int
 
 
 def make_model(
@@ -151,19 +151,23 @@ def distributed_training_speed(args: argparse.Namespace, env_id: str, workers: i
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--envs", nargs="+", default=["pp-obstacles", "tj-hard"], metavar="ID", help=", ".join(list_envs()))
-    parser.add_argument("--n-envs", type=int, default=256, help="games per batch")
-    parser.add_argument("--num-threads", type=int, default=2, help="torch and BLAS threads")
+    parser.add_argument(
+        "--envs", nargs="+", type=env_id_type, default=["pp-obstacles", "tj-hard"], metavar="ID", help=", ".join(list_envs())
+    )
+    parser.add_argument("--n-envs", type=positive_int, default=256, help="games per batch")
+    parser.add_argument("--num-threads", type=positive_int, default=2, help="torch and BLAS threads")
     parser.add_argument("--hidden-size", type=int, default=None)
     parser.add_argument("--grid-every", type=int, default=8, help="grid belief loss on every k-th step")
     parser.add_argument("--comm", default="tarmac", choices=["tarmac", "magic", "ic3net", "commnet", "none"])
     parser.add_argument("--n-epochs", type=int, default=1, help="1: one update per rollout (A2C form); >1: PPO, 4 minibatches")
     parser.add_argument("--batch-size", type=int, default=None, help="games per PPO minibatch (default: a quarter)")
-    parser.add_argument("--iterations", type=int, default=3, help="rollout/update iterations to time")
+    parser.add_argument("--iterations", type=positive_int, default=3, help="rollout/update iterations to time")
     parser.add_argument("--n-steps", type=int, default=None, help="steps per rollout (default: the episode length)")
     parser.add_argument("--teacher", action="store_true", help="the env's teacher acts and is imitated (warm-up)")
-    parser.add_argument("--repeats", type=int, default=1, help="interleaved measurements; medians are printed")
-    parser.add_argument("--workers", type=int, nargs="+", default=[], metavar="P", help="also time P data-parallel workers")
+    parser.add_argument("--repeats", type=positive_int, default=1, help="interleaved measurements; medians are printed")
+    parser.add_argument(
+        "--workers", type=positive_int, nargs="+", default=[], metavar="P", help="also time P data-parallel workers"
+    )
     parser.add_argument(
         "--scaling",
         default="strong",
@@ -175,8 +179,6 @@ def main(argv: list[str] | None = None) -> None:
     )
     args = parser.parse_args(argv)
     args.env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
-    for env_id in args.envs:
-        get_spec(env_id)  # fails early, naming the valid ids
     set_num_threads(args.num_threads)
     print(
         f"B={args.n_envs} threads={args.num_threads} comm={args.comm} grid_every={args.grid_every} "
@@ -197,7 +199,7 @@ def main(argv: list[str] | None = None) -> None:
             env_kwargs=args.env_kwargs,
         )
         runs = []
-        for _ in range(max(args.repeats, 1)):
+        for _ in range(args.repeats):
             runs.append(
                 (
                     env_speed(model, model.n_steps * args.iterations),
@@ -213,7 +215,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f"\n{'env':<16}{'workers':>8}{'training':>12}{'speed-up':>10}   (global env-steps/s, medians)")
     for env_id in args.envs if args.workers else []:
         speeds: dict[int, list[float]] = {p: [] for p in args.workers}
-        for _ in range(max(args.repeats, 1)):  # interleaved, like the table above
+        for _ in range(args.repeats):  # interleaved, like the table above
             for workers in args.workers:
                 speeds[workers].append(distributed_training_speed(args, env_id, workers))
         base = np.median(speeds[args.workers[0]])

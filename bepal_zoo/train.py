@@ -17,41 +17,28 @@ import os
 import sys
 from collections.abc import Iterator
 
-import torch as th
 
 from bepal_envs import list_envs
 from bepal_zoo.common import distributed, run_folder
 from bepal_zoo.exp_manager import ExperimentManager
 from bepal_zoo.hyperparams_opt import SEARCH_SPACES
 from bepal_zoo.tuning import PRUNERS, SAMPLERS, Tuner
-from bepal_zoo.utils import ALGOS, PROTOCOLS, add_env_packages_argument, env_id, import_env_packages, parse_key_values
-
-
-def positive_int(value: str) -> int:
-    """An argparse type: an integer >= 1."""
-    try:
-        number = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{value!r} is not an integer") from None
-    if number < 1:
-        raise argparse.ArgumentTypeError(f"{number} is not >= 1")
-    return number
-
-
-def torch_device(value: str) -> str:
-    """An argparse type: a device torch knows (``cpu``, ``cuda``, ``cuda:1``, ...) or ``auto``."""
-    if value != "auto":
-        try:
-            th.device(value)
-        except RuntimeError as error:
-            raise argparse.ArgumentTypeError(str(error).split("\n")[0]) from None
-    return value
+from bepal_zoo.utils import (
+    ALGOS,
+    PROTOCOLS,
+    add_env_packages_argument,
+    env_id_type,
+    import_env_packages,
+    parse_key_values,
+    positive_int,
+    torch_device,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
-    parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
+    parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help=f"one of {', '.join(list_envs())}")
     parser.add_argument("-n", "--n-timesteps", type=positive_int, default=None, help="override the YAML n_timesteps")
     parser.add_argument("-f", "--log-folder", default="logs", help="root of the run folders")
     parser.add_argument("--seed", type=int, default=None, help="random seed (same seed -> same run)")

@@ -11,7 +11,7 @@ import os
 import re
 import sys
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 import torch as th
@@ -142,9 +142,7 @@ def read_hyperparams(algo: str, env_id: str, path: str | None = None, protocol: 
     if env_id not in table and env_family(env_id) in table:
         env_id = env_family(env_id)
     if env_id not in table:
-        raise ValueError(
-            f"No hyperparameters for {env_id!r} in {path}; it has: {', '.join(k for k in table if k != 'defaults')}"
-        )
+        raise ValueError(f"No hyperparameters for {env_id!r} in {path}; it has: {', '.join(table)}")
     return dict(table[env_id])
 
 
@@ -312,13 +310,48 @@ def parse_key_values(items: list[str], option: str = "--hyperparams") -> dict[st
 
 
 # ----------------------------------------------------------------------------------- command-line types
-def env_id(value: str) -> str:
+def exit_with_error(error: object) -> NoReturn:
+    """End a command as argparse ends one on a bad argument: one ``error:`` line on stderr, exit status 2."""
+    print(f"error: {error}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def env_id_type(value: str) -> str:
     """An argparse type: a registered id (or a parametric one such as ``rware-small-6ag``)."""
     try:
         get_spec(value)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from error
     return value
+
+
+def positive_int(value: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        number = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not an integer") from None
+    if number < 1:
+        raise argparse.ArgumentTypeError(f"{number} is not >= 1")
+    return number
+
+
+def torch_device(value: str) -> str:
+    """An argparse type: a device torch knows (``cpu``, ``cuda``, ``cuda:1``, ...) or ``auto``."""
+    if value != "auto":
+        try:
+            th.device(value)
+        except RuntimeError as error:
+            raise argparse.ArgumentTypeError(str(error).split("\n")[0]) from None
+    return value
+
+
+def label_pair(text: str) -> tuple[str, str]:
+    """An argparse type: ``"bepal:tarmac"`` -> ``("bepal", "tarmac")`` (a method and its baseline)."""
+    first, sep, second = text.partition(":")
+    if not (sep and first and second):
+        raise argparse.ArgumentTypeError(f"expected FIRST:SECOND such as bepal:tarmac, got {text!r}")
+    return first, second
 
 
 # ------------------------------------------------------------------------ run folders and their models
@@ -336,7 +369,7 @@ def run_folders(log_folder: str, algo: str, env_id: str) -> list[str]:
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags that pick a run's model and play it (shared by enjoy and the belief analyses)."""
     parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
-    parser.add_argument("--env", required=True, type=env_id, metavar="ENV", help=f"one of {', '.join(list_envs())}")
+    parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help=f"one of {', '.join(list_envs())}")
     add_model_arguments(parser)
     add_play_arguments(parser)
 
@@ -354,7 +387,7 @@ def add_play_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags of how a loaded model plays: seed, greedy or sampled actions, device and threads."""
     parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions")
     parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
-    parser.add_argument("--device", default="cpu", help="torch device of the policy")
+    parser.add_argument("--device", type=torch_device, default="cpu", help="torch device of the policy (cpu, cuda, auto)")
     parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads (0: their defaults)")
 
 

@@ -130,6 +130,33 @@ def test_train_prints_a_bad_setting_as_one_error_line(tmp_path, monkeypatch, cap
     assert not list(tmp_path.rglob("*.zip"))
 
 
+@pytest.mark.parametrize(
+    "module, argv, message",
+    [
+        ("bepal_zoo.plots.summary", ["--algos", "bepal", "tarmac", "--env", "pp"], "No runs of bepal, tarmac on pp under"),
+        ("bepal_zoo.plots.learning_curves", ["--algos", "bepal", "--env", "pp"], "No runs of bepal on pp under"),
+        ("bepal_zoo.plots.summary", ["--algos", "bepal", "--env", "pp-nope"], "Unknown env id 'pp-nope'"),
+        ("bepal_zoo.enjoy", ["--algo", "bepal", "--env", "pp", "--n-episodes", "0"], "--n-episodes: 0 is not >= 1"),
+        ("bepal_zoo.enjoy", ["--algo", "bepal", "--env", "pp", "--device", "gpu"], "--device:"),
+        ("bepal_zoo.speed", ["--envs", "pp-nope"], "Unknown env id 'pp-nope'"),
+        ("bepal_zoo.speed", ["--envs", "pp", "--iterations", "0"], "--iterations: 0 is not >= 1"),
+        ("bepal_envs.speed", ["--envs", "pp-nope"], "Unknown env id 'pp-nope'"),
+    ],
+)
+def test_commands_end_bad_input_with_one_error_line_and_status_2(tmp_path, module, argv, message):
+    """As a command is run (``python -m``): no traceback, the last line names the bad value, exit status 2."""
+    code = f"import runpy, sys; sys.argv = ['x', *sys.argv[1:]]; runpy.run_module({module!r}, run_name='__main__')"
+    result = subprocess.run(
+        [sys.executable, "-c", code, *argv, *(["-f", str(tmp_path)] if "plots" in module else [])],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert "error: " in lines[-1] and message in lines[-1], lines[-1]
+
+
 def test_a_teacher_warm_up_as_long_as_the_run_is_warned(tmp_path):
     argv = ["--algo", "bepal", "--env", "rware", "-n", "500", "-f", str(tmp_path), "--seed", "1"]
     args = train_module.build_parser().parse_args(argv)

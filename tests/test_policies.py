@@ -144,15 +144,15 @@ def test_aux_loss_gradient_reaches_encoder_and_communication(comm):
     assert policy.action_net.weight.grad is None  # the heads are untouched by the aux loss
 
 
-def test_decoders_exist_only_when_asked_and_can_be_stripped():
+def test_decoders_exist_only_when_asked():
     bare = make_policy()
     assert bare.vector_decoder is None and bare.grid_decoder is None
     assert sequence(bare).vector is None
     full = make_policy(vector_decoder=(5, 4), grid_decoder=(3, 10))
     out = sequence(full)
     assert out.vector.shape == (6, B, N, 5, 4) and out.grid.shape == (3, B, N, 3, 10, 10)
-    full.strip_belief()
-    assert not any(k.startswith(("vector_decoder", "grid_decoder")) for k in full.state_dict())
+    assert any(k.startswith("vector_decoder") for k in full.state_dict())
+    assert not any(k.startswith(("vector_decoder", "grid_decoder")) for k in bare.state_dict())
 
 
 def test_predict_recurrent_signature():

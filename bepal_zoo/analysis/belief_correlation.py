@@ -26,14 +26,14 @@ import numpy as np
 
 from bepal_envs import get_spec
 from bepal_zoo.analysis.decoding import load_run, play_and_decode
-from bepal_zoo.utils import add_run_arguments
+from bepal_zoo.utils import add_run_arguments, exit_with_error, positive_int
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_arguments(parser)
     parser.add_argument("--n-episodes", type=int, default=200, help="episodes (points of the scatter plot)")
-    parser.add_argument("--n-envs", type=int, default=50, help="games played at once")
+    parser.add_argument("--n-envs", type=positive_int, default=50, help="games played at once")
     parser.add_argument("-o", "--output", default="belief_correlation.png", help="scatter plot (PNG); the CSV gets its stem")
     return parser
 
@@ -102,8 +102,8 @@ def belief_correlation(argv: list[str] | None = None) -> dict[str, Any]:
         "spearman": rho}``, per episode in the order the episodes finished
     """
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
-    if args.n_episodes < 2 or args.n_envs < 1:
-        raise ValueError(f"--n-episodes must be >= 2 and --n-envs >= 1, got {args.n_episodes} and {args.n_envs}")
+    if args.n_episodes < 2:
+        raise ValueError(f"--n-episodes must be >= 2 (a correlation needs two points), got {args.n_episodes}")
     metric, higher_is_better = get_spec(args.env).game.score
     model, env = load_run(args, min(args.n_envs, args.n_episodes))
     try:
@@ -139,4 +139,4 @@ if __name__ == "__main__":
     try:
         belief_correlation()
     except (FileNotFoundError, ValueError, RuntimeError) as error:
-        sys.exit(f"error: {error}")
+        exit_with_error(error)

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from bepal_zoo.analysis.decoding import DecodedEpisode, load_run, play_and_decode
-from bepal_zoo.utils import add_run_arguments, write_gif
+from bepal_zoo.utils import add_run_arguments, write_gif, exit_with_error
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -186,4 +186,4 @@ if __name__ == "__main__":
     try:
         beliefs()
     except (FileNotFoundError, ValueError, RuntimeError) as error:
-        sys.exit(f"error: {error}")
+        exit_with_error(error)

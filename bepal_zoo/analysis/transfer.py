@@ -32,8 +32,17 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import SENSOR_FIELDS, check_obs, evaluate_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import add_model_arguments, add_play_arguments, env_id, find_run, model_path, run_env_kwargs
-from bepal_zoo.plots import ALGO_LABELS
+from bepal_zoo.utils import (
+    add_model_arguments,
+    add_play_arguments,
+    env_id_type,
+    find_run,
+    model_path,
+    run_env_kwargs,
+    exit_with_error,
+    positive_int,
+)
+from bepal_zoo.plots import ALGO_LABELS, markdown_table
 from bepal_zoo.utils import ALGOS, parse_key_values
 
 #: ``{algo: {eval env: {"r": team returns, "l": lengths, <metric>: values}}}``, per episode
@@ -43,13 +52,15 @@ Results = dict[str, dict[str, dict[str, np.ndarray]]]
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", nargs="+", action="extend", required=True, choices=list(ALGOS), help="one row each")
-    parser.add_argument("--train-env", required=True, type=env_id, metavar="ENV", help="the env the models trained on")
+    parser.add_argument("--train-env", required=True, type=env_id_type, metavar="ENV", help="the env the models trained on")
     envs = ", ".join(list_envs())
-    parser.add_argument("--eval-envs", nargs="+", required=True, type=env_id, metavar="ENV", help=f"a column each: {envs}")
+    parser.add_argument(
+        "--eval-envs", nargs="+", required=True, type=env_id_type, metavar="ENV", help=f"a column each: {envs}"
+    )
     parser.add_argument("--eval-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="settings of every eval env")
     add_model_arguments(parser, run_name="<train env>_<N>")
-    parser.add_argument("--n-episodes", type=int, default=64, help="episodes per cell")
-    parser.add_argument("--n-envs", type=int, default=64, help="games played at once")
+    parser.add_argument("--n-episodes", type=positive_int, default=64, help="episodes per cell")
+    parser.add_argument("--n-envs", type=positive_int, default=64, help="games played at once")
     add_play_arguments(parser)  # the same --seed for every cell
     parser.add_argument("--digits", type=int, default=2, help="decimals in the Markdown table (the CSV has 6)")
     parser.add_argument("-o", "--output", default=None, help="write <stem>.md and <stem>.csv")
@@ -96,7 +107,7 @@ def transfer_scores(args: argparse.Namespace) -> Results:
         for eval_env, kwargs in envs.items():
             probe = make_vec_env(eval_env, 1, **kwargs)
             probe.close()
-            check_obs(model, probe, f"{algo} trained on {args.train_env}", eval_env)
+            check_obs(model, probe, f"{algo} trained on {args.train_env}", eval_env, "; --eval-kwargs sets eval env fields")
         cells[algo] = model, envs
     return {
         algo: {env: evaluate_cell(model, env, kw, args) for env, kw in envs.items()} for algo, (model, envs) in cells.items()
@@ -115,12 +126,6 @@ def table(scores: Results, train_env: str, digits: int = 2) -> tuple[list[str], 
     return header, rows
 
 
-def markdown(header: list[str], rows: list[list[str]], caption: str = "") -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    return "\n".join(lines) + (f"\n\n{caption}\n" if caption else "\n")
-
-
 def write_csv(scores: Results, train_env: str, path: str) -> None:
     """One row per (algo, eval env): the metric's mean, std and episode count."""
     with open(path, "w", encoding="utf-8", newline="") as file:
@@ -136,15 +141,13 @@ def write_csv(scores: Results, train_env: str, path: str) -> None:
 def transfer(argv: list[str] | None = None) -> Results:
     """Run ``python -m bepal_zoo.analysis.transfer`` with ``argv``: per-episode ``r``, ``l`` and metrics."""
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
-    if args.n_episodes < 1 or args.n_envs < 1:
-        raise ValueError(f"--n-episodes and --n-envs must be >= 1, got {args.n_episodes} and {args.n_envs}")
     scores = transfer_scores(args)
     mode = "greedy" if args.deterministic else "sampled"
     caption = (
         f"Score metric (mean ± std over {args.n_episodes} episodes, {mode} actions, seed {args.seed}) of models "
         f"trained on {args.train_env}, played on each env with its defaults and the run's {' and '.join(SENSOR_FIELDS)}."
     )
-    text = markdown(*table(scores, args.train_env, args.digits), caption)
+    text = markdown_table(*table(scores, args.train_env, args.digits), caption)
     print(text, end="")
     if args.output:
         stem = os.path.splitext(args.output)[0]
@@ -160,4 +163,4 @@ if __name__ == "__main__":
     try:
         transfer()
     except (FileNotFoundError, ValueError, RuntimeError) as error:
-        sys.exit(f"error: {error}")
+        exit_with_error(error)

@@ -21,6 +21,8 @@ import numpy as np
 import torch as th
 from torch import nn
 
+from bepal_envs.core import choice_error
+
 VECTOR_TARGETS = ("entities", "cars", "state")
 
 
@@ -112,7 +114,7 @@ def vector_targets(
         if entity_features is None:
             raise ValueError('The "state" vector target needs the env\'s entity_features')
         return np.concatenate([positions, entity_features], axis=-1).astype(np.float32)
-    raise ValueError(f"Unknown vector target {kind!r}; valid choices: {', '.join(VECTOR_TARGETS)}")
+    raise choice_error("vector target", kind, VECTOR_TARGETS)
 
 
 def vector_target_shape(kind: str, n_agents: int, n_entities: int, n_features: int = 0) -> tuple[int, int]:
@@ -122,7 +124,7 @@ def vector_target_shape(kind: str, n_agents: int, n_entities: int, n_features: i
         return n_agents, n_agents + 4
     if kind == "state":
         return n_entities, 2 + n_features
-    raise ValueError(f"Unknown vector target {kind!r}; valid choices: {', '.join(VECTOR_TARGETS)}")
+    raise choice_error("vector target", kind, VECTOR_TARGETS)
 
 
 def decoder_shapes(

@@ -13,10 +13,13 @@ from bepal_zoo.common.policies import CommActorCriticPolicy
 
 #: settings of the training run that the eval envs keep: they fix the observation the model reads
 SENSOR_FIELDS = ("vision", "obs_encoding")
+#: how reports name the two results every env has beside its own metrics
+METRIC_NAMES = {"r": "r (team return)", "l": "l (length)"}
 
 
-def check_obs(model: Any, env: Any, label: str, eval_env: str) -> None:
-    """Fail unless ``env``'s observation ``(N, obs_dim)`` is the model's input, naming both sizes."""
+def check_obs(model: Any, env: Any, label: str, eval_env: str, hint: str = "") -> None:
+    """Fail unless ``env``'s observation ``(N, obs_dim)`` is the model's input, naming both sizes; ``hint``
+    ends the message (how the caller's command sets the env's fields)."""
     expected, got = tuple(model.observation_space.shape or ()), tuple(env.observation_space.shape)
     if expected != got:
         config = env.game.config
@@ -24,7 +27,7 @@ def check_obs(model: Any, env: Any, label: str, eval_env: str) -> None:
         raise ValueError(
             f"{label} reads observations of {expected[0]} agents x {expected[1]} dims, but {eval_env} "
             f"({sensor}) gives {got[0]} agents x {got[1]} dims: the sizes must match (obs_encoding 'compact' "
-            "does not depend on the grid; --eval-kwargs sets eval env fields)"
+            f"does not depend on the grid{hint})"
         )
 
 

@@ -7,7 +7,8 @@ Per step, for all ``B x N`` agents at once::
     heads on f = h (or [h ; m] for MAGIC): action logits, talk/silent gate logits, value
 
 Belief decoders read f (vector) and ``[f ; c]`` (grid); they exist only when asked for and only the
-training loss calls them: ``predict()`` and rollouts never do, and :meth:`strip_belief` removes them.
+training loss calls them: ``predict()`` and rollouts never do (shipped agents keep them, so their beliefs can
+be decoded).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 from torch.distributions import Categorical
 
+from bepal_envs.core import choice_error
 from bepal_zoo.common.belief import GridDecoder, VectorDecoder
 from bepal_zoo.common.comm import COMM_TYPES, MAGICComm, MeanComm, SequenceRows, TarMACComm, rows_of, scatter_rows
 from bepal_zoo.common.type_aliases import SequenceOutput, StepOutput, TeamState
@@ -62,7 +64,7 @@ class CommActorCriticPolicy(BasePolicy):
         use_sde: bool = False,
     ) -> None:
         if comm not in COMM_TYPES:
-            raise ValueError(f"Unknown comm {comm!r}; valid choices: {', '.join(COMM_TYPES)}")
+            raise choice_error("comm", comm, COMM_TYPES)
         if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 2:
             raise ValueError(f"observation_space must be a Box of shape (n_agents, obs_dim), got {observation_space}")
         if not isinstance(action_space, spaces.MultiDiscrete) or len(set(action_space.nvec.tolist())) != 1:
@@ -105,11 +107,6 @@ class CommActorCriticPolicy(BasePolicy):
             lr_schedule=self._dummy_schedule,
         )
         return data
-
-    def strip_belief(self) -> None:
-        """Drop the belief decoders (a zoo agent plays without them)."""
-        self.vector_decoder = self.grid_decoder = None
-        self.vector_shape = self.grid_shape = None
 
     # ------------------------------------------------------------------------------------------ core step
     def initial_state(self, n_envs: int) -> TeamState:

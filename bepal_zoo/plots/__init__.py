@@ -9,3 +9,10 @@ ALGO_LABELS = {
     "ic3net": "IC3Net",
     "commnet": "CommNet",
 }
+
+
+def markdown_table(header: list[str], rows: list[list[str]], caption: str = "") -> str:
+    """A Markdown table, its first column left-aligned and the others (numbers) right-aligned."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines) + (f"\n\n{caption}\n" if caption else "\n")

@@ -22,6 +22,7 @@ import numpy as np
 from bepal_envs import get_spec
 from bepal_zoo.plots import ALGO_LABELS
 from bepal_zoo.plots.learning_curves import align, eval_runs
+from bepal_zoo.utils import exit_with_error
 
 
 def env_key(env_id: str, key: str | None = None) -> tuple[str, bool | None]:
@@ -113,7 +114,9 @@ def main(argv: list[str] | None = None) -> list[str]:
             else:
                 print(f"No evaluated runs of {algo} on {env_id} under {args.log_folder}", file=sys.stderr)
     if not any(curves.values()):
-        raise FileNotFoundError(f"No evaluated runs of {args.algos} on {args.envs} under {args.log_folder}")
+        raise FileNotFoundError(
+            f"No evaluated runs of {', '.join(args.algos)} on {', '.join(args.envs)} under {args.log_folder}"
+        )
     paths = plot_panels(curves, keys, args.output, args.algos)
     print(f"Saved {' and '.join(paths)}")
     return paths
@@ -123,4 +126,4 @@ if __name__ == "__main__":
     try:
         main()
     except (FileNotFoundError, ValueError) as error:
-        sys.exit(f"error: {error}")
+        exit_with_error(error)

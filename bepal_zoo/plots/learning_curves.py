@@ -21,7 +21,7 @@ import sys
 
 import numpy as np
 
-from bepal_zoo.utils import run_folders
+from bepal_zoo.utils import env_id_type, exit_with_error, run_folders
 
 
 def eval_runs(log_folder: str, algo: str, env_id: str, key: str) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -121,7 +121,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-f", "--log-folder", default="logs")
     parser.add_argument("--algos", nargs="+", required=True)
-    parser.add_argument("--env", required=True)
+    parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV")
     parser.add_argument(
         "--key",
         default="r",
@@ -134,6 +134,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--mark", nargs=2, action="append", metavar=("STEPS", "LABEL"), default=[], help="a vertical line")
     parser.add_argument("--level", nargs=2, action="append", metavar=("VALUE", "LABEL"), default=[], help="a horizontal line")
     args = parser.parse_args(argv)
+    try:
+        plot_runs(args)
+    except (FileNotFoundError, ValueError) as error:
+        exit_with_error(error)
+
+
+def plot_runs(args: argparse.Namespace) -> None:
+    """The figure of ``main``'s arguments (each algo's runs on one env, one line each)."""
     curves = {}
     for algo in args.algos:
         folders = run_folders(args.log_folder, algo, args.env)

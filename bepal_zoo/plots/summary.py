@@ -14,7 +14,7 @@ import yaml
 
 from bepal_envs import get_spec
 from bepal_zoo.plots.learning_curves import read_curve
-from bepal_zoo.utils import run_folders
+from bepal_zoo.utils import env_id_type, exit_with_error, run_folders
 
 
 def wall_time(folder: str) -> float:
@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-f", "--log-folder", default="logs")
     parser.add_argument("--algos", nargs="+", required=True)
-    parser.add_argument("--env", required=True)
+    parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV")
     parser.add_argument("--key", default=None, help="an env metric or r (default: the env's score metric)")
     parser.add_argument("--lower-is-better", action="store_true", help="default: from the env's score")
     args = parser.parse_args(argv)
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> None:
     for row in [header, *rows]:
         print("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)))
     if not rows:
-        raise SystemExit(f"No runs of {args.algos} on {args.env} under {args.log_folder}")
+        exit_with_error(f"No runs of {', '.join(args.algos)} on {args.env} under {args.log_folder}")
 
 
 if __name__ == "__main__":

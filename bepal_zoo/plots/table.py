@@ -20,9 +20,10 @@ import sys
 
 import numpy as np
 
-from bepal_zoo.plots import ALGO_LABELS
+from bepal_zoo.plots import ALGO_LABELS, markdown_table
 from bepal_zoo.plots.curves import env_key
 from bepal_zoo.plots.learning_curves import eval_runs
+from bepal_zoo.utils import label_pair
 
 MISSING = "n/a"
 
@@ -33,14 +34,6 @@ def final_score(log_folder: str, algo: str, env_id: str, key: str, last: int = 3
     if not runs:
         return None
     return float(np.mean([np.mean(values[-last:]) for _, values in runs])), len(runs)
-
-
-def pair(text: str) -> tuple[str, str]:
-    """An argparse type: ``"bepal:tarmac"`` -> ``("bepal", "tarmac")``."""
-    first, sep, second = text.partition(":")
-    if not sep or not first or not second:
-        raise argparse.ArgumentTypeError(f"expected METHOD:BASELINE such as bepal:tarmac, got {text!r}")
-    return first, second
 
 
 def table_rows(
@@ -90,12 +83,6 @@ def cells(rows: list[list[float | None]], names: list[str], digits: int) -> list
     return out
 
 
-def markdown(header: list[str], rows: list[list[str]], caption: str = "") -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    return "\n".join(lines) + (f"\n\n{caption}\n" if caption else "\n")
-
-
 def main(argv: list[str] | None = None) -> str:
     """Run ``python -m bepal_zoo.plots.table`` with ``argv``; returns the Markdown table."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -104,7 +91,7 @@ def main(argv: list[str] | None = None) -> str:
     parser.add_argument(
         "--pairs",
         nargs="+",
-        type=pair,
+        type=label_pair,
         default=[("bepal", "tarmac"), ("bepal_graph", "magic")],
         metavar="METHOD:BASELINE",
         help="algo folders compared, one family each (default: bepal:tarmac bepal_graph:magic)",
@@ -131,7 +118,7 @@ def main(argv: list[str] | None = None) -> str:
         f"Mean over seeds of each run's mean of its last {args.last} evaluations (↑ higher / ↓ lower is better); "
         f"Improvement: the first method's advantage over its baseline. Seeds: {counts}."
     )
-    table = markdown(header, cells(rows, names, args.digits), caption)
+    table = markdown_table(header, cells(rows, names, args.digits), caption)
     print(table, end="")
     if args.output:
         stem = os.path.splitext(args.output)[0]
