@@ -5,6 +5,7 @@ import json
 import os
 import shutil
 
+import numpy as np
 import pytest
 import yaml
 
@@ -93,6 +94,21 @@ def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, t
     assert page.read_text() == text  # the same page from the stored episodes
 
 
+@pytest.mark.parametrize(
+    "env, scores, median_seed",
+    [
+        ("pp", [30.0, 10.0, 20.0], 3),  # steps to capture: lower is better
+        ("tj-easy", [0.3, 0.1, 0.2], 3),  # success: higher is better
+        ("pp", [30.0, 10.0, 20.0, 25.0], 3),  # of an even count, the better of the middle two
+        ("tj-easy", [0.3, 0.1, 0.2, 0.25], 4),
+    ],
+)
+def test_median_run_is_the_median_seed_whichever_way_the_metric_points(env, scores, median_seed):
+    runs = [benchmark_table.Run("x", "bepal", env, seed, f"x/{env}_{seed}", 1) for seed in range(1, len(scores) + 1)]
+    cell = benchmark_table.Cell("x", "bepal", env, runs, {"stochastic": np.array(scores)}, {})
+    assert benchmark_table.median_run(cell).seed == median_seed
+
+
 def test_the_median_seed_is_shipped_and_plays_with_enjoy(runs, tmp_path):
     zoo = tmp_path / "zoo"
     argv = ["-f", str(runs), "-o", str(tmp_path / "b.md"), "--n-episodes", "8", "--reps", "200", "--ship", str(zoo)]
@@ -164,15 +180,22 @@ def test_a_pair_under_another_setting_and_asked_for_pairs_are_compared(runs, tmp
     assert "Table 1 layout" not in text and not (variants / "table1.csv").exists()
 
 
-def test_bad_arguments_give_one_line(tmp_path, capsys):
-    assert benchmark_table.main(["-f", str(tmp_path / "none"), "-o", str(tmp_path / "b.md")]) == 2
-    assert "No folder" in capsys.readouterr().err
-    assert benchmark_table.main(["-f", str(tmp_path), "--envs", "pp-huge"]) == 2
-    assert "pp-huge" in capsys.readouterr().err
-    assert benchmark_table.main(["-f", str(tmp_path), "--reps", "0"]) == 2
-    assert "--reps must be >= 1, got 0" in capsys.readouterr().err
-    assert benchmark_table.main(["-f", str(tmp_path), "--alpha", "1.5"]) == 2
-    assert "--alpha must be between 0 and 1, got 1.5" in capsys.readouterr().err
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["-o", "b.md"], "No folder"),
+        (["--envs", "pp-huge"], "pp-huge"),
+        (["--reps", "0"], "--reps must be >= 1, got 0"),
+        (["--alpha", "1.5"], "--alpha must be between 0 and 1, got 1.5"),
+        (["--n-episodes", "0"], "--n-episodes"),
+        (["--min-seeds", "0"], "--min-seeds"),
+    ],
+)
+def test_bad_arguments_give_one_line(tmp_path, capsys, flags, message):
+    folder = tmp_path / "none" if message == "No folder" else tmp_path
+    assert benchmark_table.main(["-f", str(folder), *flags]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], lines
 
 
 def test_a_verdict_needs_the_seeds_and_the_permutation_test_and_names_the_side_ahead():

@@ -24,7 +24,6 @@ def test_gae_against_a_hand_computed_example():
     buffer.rewards[:, 0, :] = [[1.0, 0.0], [2.0, 0.0], [3.0, 1.0]]
     buffer.values[:, 0, :] = [[0.5, 0.0], [1.0, 0.0], [2.0, 0.0]]
     buffer.alive[:] = True
-    buffer.alive[2, 0, 1] = True
     buffer.dones[:] = False
     buffer.alive[1:, 0, 1] = [False, True]  # agent 1 leaves after step 0 and a new agent enters at step 2
     buffer.starts[2, 0, 1] = True
@@ -161,8 +160,14 @@ def test_zoo_agent_loads_without_decoders(tmp_path):
 @pytest.mark.parametrize("policy, env_id", [("MAGICPolicy", "pp"), ("IC3NetPolicy", "tj-easy"), ("CommNetPolicy", "tj-easy")])
 def test_every_policy_trains(policy, env_id):
     model = make_model(env_id, policy=policy, aux_coef=1.0, **PPO)
+    before = {name: p.detach().clone() for name, p in model.policy.named_parameters()}
     model.learn(8 * model.n_steps * 2)
     assert model._n_updates == 4
+    after = dict(model.policy.named_parameters())
+    assert all(th.isfinite(p).all() for p in after.values())
+    for part in ("encoder", "lstm", "action_net", "value_net", "vector_decoder"):  # every part the losses reach
+        assert any(not th.equal(before[n], p) for n, p in after.items() if n.startswith(part)), part
+    assert np.isfinite(model.logger.name_to_value["train/vector_loss"])
 
 
 def test_evaluate_team_policy_reports_metrics():
@@ -216,6 +221,11 @@ def test_model_predict_uses_the_recurrent_signature():
     actions, state = model.predict(obs, state=None, episode_start=np.ones(8, dtype=bool), deterministic=True)
     again, _ = model.predict(obs, state=state, episode_start=np.zeros(8, dtype=bool), deterministic=True)
     assert actions.shape == again.shape == (8, 5)
+    assert any(th.as_tensor(s).abs().sum() > 0 for s in state)  # the memory after a step
+    expected, _ = model.policy.predict(obs, state, np.zeros(8, dtype=bool), deterministic=True)
+    assert np.array_equal(again, expected)  # the state given is the state used
+    restarted, _ = model.predict(obs, state=state, episode_start=np.ones(8, dtype=bool), deterministic=True)
+    assert np.array_equal(restarted, actions)  # a start discards it
 
 
 def test_teacher_warm_up_acts_before_the_switch_and_never_after():

@@ -36,9 +36,11 @@ def test_rl_zoo_flags_params_progress_device_and_log_interval(tmp_path, capsys):
     assert str(BEPAL.load(os.path.join(run, "pp.zip")).device) == "cpu"
     with pytest.raises(SystemExit):  # an argparse error naming torch's device types
         train([*argv, "--device", "tpu"])
+    error = capsys.readouterr().err.splitlines()[-1]
+    assert "--device" in error and "cuda" in error and "tpu" in error, error
 
 
-def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch, request):
+def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch, request, capsys):
     package = tmp_path / "my_envs.py"
     package.write_text(
         textwrap.dedent(
@@ -59,6 +61,7 @@ def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch,
     argv = ["--algo", "tarmac", "--env", "pp-5x5", "-conf", str(conf), "-f", str(tmp_path / "logs"), *TINY]
     with pytest.raises(SystemExit):  # unknown without the package
         train(argv)
+    assert "'pp-5x5'" in capsys.readouterr().err.splitlines()[-1]
     run = train([*argv, "--env-packages", "my_envs"])
     assert BEPAL.load(os.path.join(run, "pp-5x5.zip")).observation_space.shape[0] == 2
     assert make_game("pp-5x5", 1).config.grid_size == 5

@@ -94,7 +94,7 @@ def test_enjoy_loads_the_best_model_and_checkpoints(root, monkeypatch):
     assert loaded[2] == (os.path.join("tarmac", "pp_1", "pp.zip"), 640)
 
 
-def test_enjoy_errors_name_the_valid_choices(root, tmp_path, monkeypatch):
+def test_enjoy_errors_name_the_valid_choices(root, tmp_path, monkeypatch, capsys):
     argv = ["--algo", "bepal", "--env", "pp", "-f", root, "--no-render"]
     with pytest.raises(FileNotFoundError, match=r"checkpoints \(--load-checkpoint\): 320, 640"):
         enjoy([*argv, "--load-checkpoint", "100"])
@@ -108,6 +108,8 @@ def test_enjoy_errors_name_the_valid_choices(root, tmp_path, monkeypatch):
         enjoy(["--algo", "bepal", "--env", "pp"])
     with pytest.raises(SystemExit):
         enjoy(["--algo", "bepl", "--env", "pp", "-f", root])
+    error = capsys.readouterr().err.splitlines()[-1]
+    assert "'bepl'" in error and "bepal" in error  # argparse's invalid choice, with the choices
     video = str(tmp_path / "game.mp4")
     if importlib.util.find_spec("imageio") and importlib.util.find_spec("imageio_ffmpeg"):
         enjoy([*argv, "--n-episodes", "1", "--video", video])

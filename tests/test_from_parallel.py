@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import torch as th
 
 from bepal_envs import ENV_SPECS, TeamVecEnv, from_parallel_env, make_vec_env, register_parallel_env
 from bepal_zoo import BEPAL
@@ -69,7 +70,10 @@ def test_a_registered_parallel_env_is_made_by_id_and_bad_envs_are_named(request)
 def test_bepal_learns_the_state_of_an_env_from_elsewhere_and_tarmac_trains_without_it():
     bepal = BEPAL("TarMACPolicy", TeamVecEnv(from_parallel_env(spread, n_envs=4, seed=0)), n_steps=25, aux_coef=1.0, seed=0)
     assert bepal.policy.vector_shape == (27, 2)
+    decoder = [p.detach().clone() for p in bepal.policy.vector_decoder.parameters()]
     bepal.learn(200)
+    assert np.isfinite(bepal.logger.name_to_value["train/vector_loss"])
+    assert any(not th.equal(a, b) for a, b in zip(decoder, bepal.policy.vector_decoder.parameters(), strict=True))
     tarmac = BEPAL("TarMACPolicy", TeamVecEnv(from_parallel_env(Stateless, n_envs=4, seed=0)), n_steps=25)
     tarmac.learn(200)
     assert tarmac.num_timesteps >= 200

@@ -207,7 +207,9 @@ def files_under_final_names_load(folder: str) -> int:
             BEPAL.load(path)
             models += 1
         elif name.endswith(".npz"):
-            assert len(np.load(path)["timesteps"]) >= 0
+            evaluations = np.load(path)
+            steps = evaluations["timesteps"]
+            assert np.all(np.diff(steps) > 0) and len(evaluations["results"]) == len(steps)
         elif name == "status.json":
             json.load(open(path))
     for _, path in run_folder.checkpoints(folder):

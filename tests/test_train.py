@@ -61,7 +61,7 @@ def test_every_algo_has_hyperparams_for_every_env_id(algo):
     assert read_hyperparams(algo, "rware-small-6ag") == table["rware"]
 
 
-def test_bad_names_list_the_valid_ones(tmp_path):
+def test_bad_names_list_the_valid_ones(tmp_path, capsys):
     with pytest.raises(ValueError, match="n_epoch") as err:
         split_hyperparams("bepal", {"n_epoch": 3})
     assert "n_epochs" in str(err.value)
@@ -69,8 +69,12 @@ def test_bad_names_list_the_valid_ones(tmp_path):
         read_hyperparams("tarmc", "pp")
     with pytest.raises(SystemExit):
         train(["--algo", "bepal", "--env", "pp-movin"])
+    error = capsys.readouterr().err.splitlines()[-1]
+    assert "'pp-movin'" in error and "pp-moving" in error  # the bad id and the valid ones
     with pytest.raises(SystemExit):
         train(["--algo", "bepal", "--env", "rware-huge-4ag"])
+    error = capsys.readouterr().err.splitlines()[-1]
+    assert "'rware-huge-4ag'" in error and "tiny" in error  # the sizes rware has
     with pytest.raises(ValueError, match="aux_coef must be > 0"):
         split_hyperparams("bepal", {"aux_coef": 0})
 
@@ -94,6 +98,15 @@ def test_schedules_are_parsed_without_eval():
     assert linear(1.0) == pytest.approx(1e-3) and linear(0.0) == 0.0
     step = parse_schedule("teacher_prob", {"step": [1.0, 0.25]})
     assert step(0.9) == 1.0 and step(0.5) == 0.0
+    between = parse_schedule("learning_rate", {"linear": [1e-3, 1e-4]})
+    assert (
+        between(1.0) == pytest.approx(1e-3) and between(0.5) == pytest.approx(5.5e-4) and between(0.0) == pytest.approx(1e-4)
+    )
+    # the authors' teacher probability 1 / (1 + exp(epoch - 6000)) over 8001 epochs (0.75 of them: 6000.75)
+    sigmoid = parse_schedule("teacher_prob", {"sigmoid": [0.75, 1 / 8001]})
+    for epoch in (0, 5990, 6000, 6010, 8000):
+        assert sigmoid(1.0 - epoch / 8001) == pytest.approx(1 / (1 + np.exp(epoch - 6000.75)), abs=1e-9)
+    assert sigmoid(1.0) == pytest.approx(1.0) and sigmoid(0.25) == pytest.approx(0.5) and sigmoid(0.0) == 0.0
     with pytest.raises(ValueError, match="Bad schedule"):
         parse_schedule("learning_rate", "__import__('os')")
 
@@ -131,7 +144,10 @@ def test_benchmark_runs(capsys):
     from bepal_zoo.speed import main as benchmark
 
     benchmark(["--envs", "tj-easy", "--n-envs", "4", "--iterations", "1", "--num-threads", "1", "--n-epochs", "2"])
-    assert "tj-easy" in capsys.readouterr().out
+    row = re.search(r"^tj-easy\s+([\d,]+)\s+([\d,]+)\s+([\d,]+)\s+([\d.]+)", capsys.readouterr().out, re.M)
+    assert row, "no speed row for tj-easy"
+    env_only, rollout, training, ratio = (float(x.replace(",", "")) for x in row.groups())
+    assert env_only > rollout > training > 0 and 0 < ratio < 1  # each stage adds work
 
 
 def test_benchmark_passes_env_kwargs_to_the_games():
@@ -192,6 +208,27 @@ def test_key_value_options_name_the_bad_item_and_option():
     assert parse_key_values(["n_workers:1", "env_kwargs:{a: 2}"]) == {"n_workers": 1, "env_kwargs": {"a": 2}}
     with pytest.raises(ValueError, match="Bad --env-kwargs item 'bogus': expected key:value"):
         parse_key_values(["bogus"], "--env-kwargs")
+
+
+def test_protocol_paper_and_greedy_evaluations_from_the_command_line(tmp_path, monkeypatch):
+    from bepal_zoo.common import callbacks
+
+    greedy = []
+    evaluate = callbacks.evaluate_team_policy
+    monkeypatch.setattr(callbacks, "evaluate_team_policy", lambda *a, **k: greedy.append(a[3]) or evaluate(*a, **k))
+    argv = ["--algo", "tarmac", "--env", "pp", "--protocol", "paper", "-n", "640", "--seed", "1", "-f", str(tmp_path)]
+    run = train(
+        [*argv, "-params", "n_envs:8", "--eval-freq", "320", "--eval-episodes", "4", "--deterministic-eval", "--verbose", "0"]
+    )
+    with open(os.path.join(run, "pp", "config.yml")) as file:
+        config = yaml.safe_load(file)
+    assert config["gamma"] == 1.0 and config["n_epochs"] == 1 and config["clip_range"] is None
+    assert (
+        config["policy_kwargs"]["optimizer_class"] == "rmsprop" and config["policy_kwargs"]["comm_kwargs"]["authors_masking"]
+    )
+    model = BEPAL.load(os.path.join(run, "pp.zip"))
+    assert model.policy.comm.authors_masking and model.n_epochs == 1
+    assert greedy == [True, True]  # both evaluations played greedy actions
 
 
 @pytest.mark.parametrize("algo", list(ALGOS))

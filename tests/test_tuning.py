@@ -86,13 +86,16 @@ def test_pruned_and_failed_trials_do_not_stop_the_study(tmp_path, monkeypatch):
         calls.append(trial.number)
         if trial.number == 0:
             raise FloatingPointError("diverged")  # a NaN trial
+        if trial.number == 1:
+            raise optuna.TrialPruned()
         return original(self, trial)
 
     monkeypatch.setattr(tuning.Tuner, "objective", flaky)
-    tune(tmp_path, "--n-trials", "2", "--storage", f"{tmp_path}/journal.log", "--study-name", "f")
+    tune(tmp_path, "--n-trials", "3", "--storage", f"{tmp_path}/journal.log", "--study-name", "f")
     study = optuna.load_study(study_name="f", storage=make_storage(f"{tmp_path}/journal.log"))
     states = [t.state for t in study.trials]
-    assert states == [optuna.trial.TrialState.FAIL, optuna.trial.TrialState.COMPLETE]
+    State = optuna.trial.TrialState
+    assert states == [State.FAIL, State.PRUNED, State.COMPLETE]
 
 
 def test_the_median_pruner_spares_the_first_third_of_the_evaluations():
