@@ -26,11 +26,15 @@ def test_unknown_override_names_valid_keys():
 
 
 @pytest.mark.parametrize(
-    "env_id, overrides, bad",
-    [("pp", {"prey_rule": "flee"}, "flee"), ("tj-hard", {"layout": "mega"}, "mega"), ("pp", {"obs_encoding": "x"}, "'x'")],
+    "env_id, overrides, message",
+    [
+        ("pp", {"prey_rule": "flee"}, "Unknown prey_rule 'flee'; valid choices: mmss, threatened"),
+        ("tj-hard", {"layout": "mega"}, "Unknown layout 'mega'; valid choices: easy, hard, medium"),
+        ("pp", {"obs_encoding": "x"}, "Unknown obs_encoding 'x'; valid choices: compact, ic3net"),
+    ],
 )
-def test_bad_override_values_name_choices(env_id, overrides, bad):
-    with pytest.raises(ValueError, match=bad):
+def test_bad_override_values_name_choices(env_id, overrides, message):
+    with pytest.raises(ValueError, match=message):
         make_env(env_id, **overrides)
 
 

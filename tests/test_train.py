@@ -39,8 +39,12 @@ def test_cli_trains_and_writes_the_run_folder(tmp_path):
         run(tmp_path, "-n", "320", "--eval-freq", "-1", "--trained-agent", os.path.join(folder, "pp.zip"), algo="magic")
 
 
-def test_tensorboard_and_progress_bar(tmp_path, capsys):
+def test_tensorboard_and_progress_bar(tmp_path, monkeypatch):
+    bars = []
+    learn = BEPAL.learn
+    monkeypatch.setattr(BEPAL, "learn", lambda self, *a, **k: bars.append(k.get("progress_bar")) or learn(self, *a, **k))
     folder = run(tmp_path, "-n", "320", "--eval-freq", "-1", "-tb", str(tmp_path / "tb"), "--progress", env="tj-easy")
+    assert bars == [True]
     events = [f for _, _, files in os.walk(tmp_path / "tb") for f in files if f.startswith("events.out.tfevents")]
     assert events and os.path.isfile(os.path.join(folder, "tj-easy.zip"))
 
@@ -318,7 +322,7 @@ def test_a_run_without_seed_draws_one_and_saves_it(tmp_path, capsys):
     assert yaml.safe_load(open(os.path.join(folder, "pp", "args.yml")))["seed"] == seed
 
 
-def test_env_kwargs_merge_over_the_yaml_and_the_eval_env_can_differ(tmp_path):
+def test_env_kwargs_merge_over_the_yaml_and_eval_env_kwargs_leave_the_training_env_alone(tmp_path):
     folder = run(
         tmp_path,
         "-n",
@@ -334,7 +338,7 @@ def test_env_kwargs_merge_over_the_yaml_and_the_eval_env_can_differ(tmp_path):
         "moving_prey:true",
     )
     config = yaml.safe_load(open(os.path.join(folder, "pp", "config.yml")))
-    assert config["env_kwargs"] == {"belief_grid": True, "n_obstacles": 3}  # the YAML's belief_grid is kept
+    assert config["env_kwargs"] == {"belief_grid": True, "n_obstacles": 3}  # the YAML's belief_grid is kept, no moving_prey
     folder = run(tmp_path, "-n", "320", "--eval-freq", "-1", "--env-kwargs", "n_obstacles:2")
     assert yaml.safe_load(open(os.path.join(folder, "pp", "config.yml")))["env_kwargs"]["n_obstacles"] == 2
 
