@@ -126,9 +126,8 @@ def test_time_limit_is_a_truncation():
     for _ in range(2):
         env.step(idle)
     _, _, dones, infos = env.step(idle)
-    for i in np.flatnonzero(dones):
-        if infos[i]["episode"]["l"] == 3:
-            assert infos[i]["TimeLimit.truncated"]
+    assert dones.all()  # idle players: neither game ends before its time limit
+    assert all(info["episode"]["l"] == 3 and info["TimeLimit.truncated"] for info in infos)
     assert env.game.t.tolist() == [0, 0]
     env.close()
     with pytest.raises(ValueError, match="game duration"):

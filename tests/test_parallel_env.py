@@ -77,7 +77,9 @@ def test_episode_metrics_in_final_infos():
     for _ in range(3):
         _, _, _, truncations, infos = env.step({a: 4 for a in env.agents})
     assert all(truncations.values()) and env.agents == []
-    assert set(infos["predator_0"]["episode"]) == {"r", "l", "success", "steps_to_capture"}
+    episode = infos["predator_0"]["episode"]
+    assert set(episode) == {"r", "l", "success", "steps_to_capture"}
+    assert episode["l"] == 3 and episode["success"] in (0, 1) and 1 <= episode["steps_to_capture"] <= 3
 
 
 def test_supersuit_turns_the_parallel_env_into_an_sb3_vec_env():
