@@ -2,6 +2,7 @@ import os
 
 import numpy as np
 import pytest
+from matplotlib.axes import Axes
 
 from bepal_zoo.plots.learning_curves import main, read_curve, running_mean
 from bepal_zoo.plots.summary import summary_rows
@@ -19,7 +20,7 @@ def fake_run(folder, offset):
     )
 
 
-def test_learning_curve_reads_runs_and_writes_a_picture(tmp_path):
+def test_learning_curve_reads_runs_and_writes_a_picture(tmp_path, monkeypatch):
     for seed in (1, 2):
         fake_run(tmp_path / "bepal" / f"pp_{seed}", seed)
     steps, values = read_curve(str(tmp_path / "bepal" / "pp_1"), "success")
@@ -50,6 +51,22 @@ def test_learning_curve_reads_runs_and_writes_a_picture(tmp_path):
     base = ["-f", str(tmp_path), "--algos", "bepal", "--env", "pp", "--key", "success"]
     main([*base, "--level", "0.25", "untrained", "-o", str(levelled)])
     assert levelled.stat().st_size != out.stat().st_size
+    drawn = []  # where the lines go, and which labels sit where
+    for name in ("axvline", "axhline", "annotate"):
+        original = getattr(Axes, name)
+
+        def record(ax, first, *args, _name=name, _original=original, **kwargs):
+            drawn.append((_name, first, *args[:1]))
+            return _original(ax, first, *args, **kwargs)
+
+        monkeypatch.setattr(Axes, name, record)
+    main([*base, "--mark", "150", "teacher", "--level", "0.25", "untrained", "-o", str(levelled)])
+    assert drawn == [
+        ("axvline", 150.0),
+        ("annotate", "teacher", (150.0, 1.0)),
+        ("axhline", 0.25),
+        ("annotate", "untrained", (0.0, 0.25)),
+    ]
 
 
 def test_training_curve_of_a_progress_column_smoothed(tmp_path):
