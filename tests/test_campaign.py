@@ -181,10 +181,13 @@ def test_a_packed_log_is_thinned_but_keeps_every_evaluation_and_the_last_row(tmp
     assert small.read_text() == source.read_text()  # a short log is packed whole
 
 
-def test_status_shows_a_run_another_process_trains_as_running(tmp_path):
+def test_status_shows_a_run_another_process_trains_as_running(tmp_path, capsys):
     """``--status`` beside a campaign (or a train command typed by hand): the run is running, not started."""
-    plan = campaign.read_plan(write_plan(tmp_path, [{"algo": "tarmac", "env": "pp", "seeds": [1]}]))
+    plan_path = write_plan(tmp_path, [{"algo": "tarmac", "env": "pp", "seeds": [1]}])
+    plan = campaign.read_plan(plan_path)
     (job,) = plan.jobs
+    assert campaign.main([plan_path, "--status"]) == 0  # the command: the table, nothing trained
+    assert f"| {job.name} | waiting | 0 |" in capsys.readouterr().out and not os.path.exists(job.folder)
     os.makedirs(job.folder)
     # a process whose command line trains this run folder, as `python -m bepal_zoo.train --run-folder ...`
     trainer = subprocess.Popen(
