@@ -34,13 +34,13 @@ from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.utils import (
     add_run_arguments,
     check_video,
+    exit_with_error,
     find_run,
     model_path,
+    positive_int,
     run_env_kwargs,
     write_gif,
     write_video,
-    exit_with_error,
-    positive_int,
 )
 
 

@@ -17,7 +17,6 @@ import os
 import sys
 from collections.abc import Iterator
 
-
 from bepal_envs import list_envs
 from bepal_zoo.common import distributed, run_folder
 from bepal_zoo.exp_manager import ExperimentManager

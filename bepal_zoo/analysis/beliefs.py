@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from bepal_zoo.analysis.decoding import DecodedEpisode, load_run, play_and_decode
-from bepal_zoo.utils import add_run_arguments, write_gif, exit_with_error
+from bepal_zoo.utils import add_run_arguments, exit_with_error, write_gif
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -36,11 +36,11 @@ from bepal_zoo.utils import (
     add_model_arguments,
     add_play_arguments,
     env_id_type,
+    exit_with_error,
     find_run,
     model_path,
-    run_env_kwargs,
-    exit_with_error,
     positive_int,
+    run_env_kwargs,
 )
 from bepal_zoo.plots import ALGO_LABELS, markdown_table
 from bepal_zoo.utils import ALGOS, parse_key_values
