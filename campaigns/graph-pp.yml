@@ -1,0 +1,18 @@
+# Why MAGIC and BEPAL-GraphComm stall on pp (docs/results/graph-pp/): short seeded ablations of the magic preset
+# on pp, 1M env-steps each, against the zoo's magic and tarmac runs (campaigns/pp.yml, the same seeds and settings:
+# their first 1M env-steps are these runs' baseline). python -m bepal_zoo.campaign campaigns/graph-pp.yml --jobs 2
+name: graph-pp
+log_folder: ~/bepal-runs/graph-pp
+pack_folder: docs/results/graph-pp/runs
+defaults:
+  seeds: [1]
+  n_timesteps: 1000000
+  save_freq: 250000
+  eval_freq: 50000
+  eval_episodes: 128
+  num_threads: 1
+runs:
+  # the MAGIC authors' hidden size (their Predator-Prey script: hid_size 128)
+  - {algo: magic, env: pp, label: magic-h128, hyperparams: {policy_kwargs: {hidden_size: 128}}}
+  # BPTT over the whole 40-step episode instead of 10 steps
+  - {algo: magic, env: pp, label: magic-bptt40, hyperparams: {bptt_len: 40}}
