@@ -16,3 +16,8 @@ runs:
   - {algo: magic, env: pp, label: magic-h128, hyperparams: {policy_kwargs: {hidden_size: 128}}}
   # BPTT over the whole 40-step episode instead of 10 steps
   - {algo: magic, env: pp, label: magic-bptt40, hyperparams: {bptt_len: 40}}
+  # MAGIC's graph attention: an edge that is off keeps a gradient (the softmax over every sender, then times the
+  # adjacency); the preset's default from here on
+  - {algo: magic, env: pp, label: magic-v2}
+  # a complete graph instead of the learned one (the scheduler is unused): what communication alone gives
+  - {algo: magic, env: pp, label: magic-complete, hyperparams: {policy_kwargs: {hidden_size: 64, comm_kwargs: {graph: complete}}}}

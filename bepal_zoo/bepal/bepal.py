@@ -31,6 +31,7 @@ from bepal_zoo.bepal.policies import CommActorCriticPolicy, CommNetPolicy, IC3Ne
 from bepal_zoo.common.type_aliases import TeamState
 from bepal_zoo.common.belief import decoder_shapes, masked_mse, vector_belief_loss, vector_targets
 from bepal_zoo.common.buffers import TeamRolloutBuffer
+from bepal_zoo.common.comm import MAGICComm
 from bepal_zoo.common.distributed import average_gradients, broadcast_parameters, world_size
 
 SelfBEPAL = TypeVar("SelfBEPAL", bound="BEPAL")
@@ -47,6 +48,19 @@ def teacher_kl(action_log_probs: th.Tensor, teacher_actions: th.Tensor, taught: 
     """
     nll = -action_log_probs.gather(-1, teacher_actions.unsqueeze(-1)).squeeze(-1)
     return (nll * taught).sum() / taught.sum().clamp(min=1.0)
+
+
+def graph_edges(adjacency: th.Tensor, alive: np.ndarray) -> tuple[int, int]:
+    """Edges of a drawn graph ``(B, N, N)`` between two different living agents, and how many such pairs exist."""
+    n_agents = alive.shape[1]
+    pairs = alive[:, :, None] & alive[:, None, :] & ~np.eye(n_agents, dtype=bool)
+    return int((adjacency.cpu().numpy() > 0.5)[pairs].sum()), int(pairs.sum())
+
+
+def gradient_norm(parameters: list[th.Tensor]) -> th.Tensor:
+    """The 2-norm of the gradients of ``parameters`` (those that have one) taken together."""
+    grads = [p.grad for p in parameters if p.grad is not None]
+    return th.linalg.vector_norm(th.stack([th.linalg.vector_norm(g) for g in grads])) if grads else th.zeros(())
 
 
 class BEPAL(OnPolicyAlgorithm):
@@ -250,6 +264,8 @@ class BEPAL(OnPolicyAlgorithm):
             teacher_p = 0.0
         wants_teacher = teacher_p > 0
         extras = env.get_extras(belief_grid=bool(wants_grid[0]), teacher=wants_teacher)
+        graph = self.policy.comm if isinstance(self.policy.comm, MAGICComm) else None
+        edges = pairs = 0
         for step in range(n_rollout_steps):
             alive = extras["alive"]
             starts = episode_starts[:, None] | agent_starts
@@ -266,6 +282,9 @@ class BEPAL(OnPolicyAlgorithm):
                 else (self._to_tensor(teacher[0], th.long), self._to_tensor(teacher[1], th.bool)),
             )
             actions, gates = out.actions.cpu().numpy(), out.gates.cpu().numpy()
+            if graph is not None and graph.last_adjacency is not None:  # the graph this step's actions heard
+                step_edges, step_pairs = graph_edges(graph.last_adjacency, alive)
+                edges, pairs = edges + step_edges, pairs + step_pairs
             new_obs, rewards, dones, infos = env.step(actions)
             self.num_timesteps += env.num_envs * world_size()  # global: every worker steps as many games
             callback.update_locals(locals())
@@ -301,6 +320,8 @@ class BEPAL(OnPolicyAlgorithm):
         last_values = self.policy.value_of(self._to_tensor(obs), next_state, self._to_tensor(extras["alive"], th.bool))
         rollout_buffer.compute_returns_and_advantage(last_values.cpu().numpy(), extras["alive"], starts)
         self._build_targets(rollout_buffer)
+        if graph is not None:
+            self.logger.record("rollout/edge_density", edges / max(pairs, 1))
         callback.update_locals(locals())
         callback.on_rollout_end()
         return True
@@ -360,6 +381,13 @@ class BEPAL(OnPolicyAlgorithm):
         batch_size = self.batch_size or self.n_envs
         decode = self.aux_coef > 0
         logs: dict[str, list[float]] = {}
+        comm = self.policy.comm
+        # the scheduler's share of the gradient: does any learning signal reach MAGIC's learned graph?
+        scheduler = (
+            [*comm.scheduler.parameters(), *comm.edge.parameters()]
+            if isinstance(comm, MAGICComm) and comm.graph == "learned"
+            else []
+        )
 
         def log(key: str, value: th.Tensor | float) -> None:
             logs.setdefault(key, []).append(value.item() if isinstance(value, th.Tensor) else float(value))
@@ -419,8 +447,10 @@ class BEPAL(OnPolicyAlgorithm):
                 self.policy.optimizer.zero_grad()
                 loss.backward()
                 average_gradients(self.policy.parameters())  # no-op in a single process
+                if scheduler:
+                    log("scheduler_grad_norm", gradient_norm(scheduler))
                 if self.max_grad_norm is not None:  # None (the paper protocol): no clipping
-                    th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+                    log("grad_norm", th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm))
                 self.policy.optimizer.step()
                 log("policy_gradient_loss", policy_loss)
                 log("value_loss", value_loss)

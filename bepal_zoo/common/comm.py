@@ -22,7 +22,11 @@ import torch as th
 import torch.nn.functional as F
 from torch import nn
 
+from bepal_envs.core import choice_error
+
 COMM_TYPES = ("tarmac", "magic", "ic3net", "commnet", "none")
+#: MAGIC's communication graph: drawn by the learned scheduler, or every pair of living agents
+MAGIC_GRAPHS = ("learned", "complete")
 
 
 def _masked_softmax(scores: th.Tensor, mask: th.Tensor) -> th.Tensor:
@@ -213,8 +217,14 @@ class GraphAttention(nn.Module):
         logits = (h * self.att_recv[:, None]).sum(-1, keepdim=True) + (h * self.att_send[:, None]).sum(-1).unsqueeze(-2)
         logits = F.leaky_relu(logits, 0.2)  # (B, heads, N_recv, N_send)
         adjacency = adjacency.unsqueeze(1)
-        # weights * adjacency keeps the straight-through gradient of a hard Gumbel adjacency (as MAGIC does)
-        weights = _masked_softmax(logits, adjacency > 0) * adjacency
+        # MAGIC's order: the softmax runs over every sender, edge or not (a non-edge's logit is 0), then the
+        # weights are multiplied by the adjacency and renormalised over the edges. The values are the softmax
+        # over the edges alone, but an edge that is off keeps a gradient through the straight-through
+        # adjacency, so the scheduler can learn to switch it on (a softmax masked to the edges gives it none,
+        # and the learned graphs then emptied: docs/results/graph-pp/)
+        weights = th.softmax(logits * adjacency, dim=-1) * adjacency
+        weights = weights + 1e-15  # a receiver without any edge: 0 / 0 would be NaN
+        weights = weights / weights.sum(-1, keepdim=True) * adjacency
         out = weights @ h
         return out.transpose(1, 2).reshape(B, N, -1) if self.concat else out.mean(1)
 
@@ -229,19 +239,33 @@ class MAGICComm(nn.Module):
     :param gat_heads: heads of the first round (concatenated)
     :param gat_heads_out: heads of the second round (averaged)
     :param self_loops: always let an agent hear itself, so no receiver is left without a neighbour
+    :param graph: ``"learned"`` (the scheduler's graph) or ``"complete"`` (every living pair: the scheduler is
+        kept but unused, for ablations)
+
+    The last graph drawn is kept, detached, as ``last_adjacency`` ``(B, N, N)`` (receiver, sender), so rollouts
+    can log how dense the scheduled graphs are.
     """
 
     def __init__(
-        self, hidden_size: int, gat_hidden: int = 32, gat_heads: int = 4, gat_heads_out: int = 1, self_loops: bool = True
+        self,
+        hidden_size: int,
+        gat_hidden: int = 32,
+        gat_heads: int = 4,
+        gat_heads_out: int = 1,
+        self_loops: bool = True,
+        graph: str = "learned",
     ) -> None:
         super().__init__()
+        if graph not in MAGIC_GRAPHS:
+            raise choice_error("graph", graph, MAGIC_GRAPHS)
         self.scheduler = nn.Sequential(
             nn.Linear(2 * hidden_size, hidden_size // 2), nn.ReLU(), nn.Linear(hidden_size // 2, hidden_size // 2), nn.ReLU()
         )
         self.edge = nn.Linear(hidden_size // 2, 2)
         self.round1 = GraphAttention(hidden_size, gat_hidden, gat_heads, concat=True)
         self.round2 = GraphAttention(gat_hidden * gat_heads, hidden_size, gat_heads_out, concat=False)
-        self.self_loops = self_loops
+        self.self_loops, self.graph = self_loops, graph
+        self.last_adjacency: th.Tensor | None = None
 
     def noise_shape(self, n_envs: int, n_agents: int) -> tuple[int, ...]:
         return (n_envs, n_agents, n_agents, 2)
@@ -278,14 +302,18 @@ class MAGICComm(nn.Module):
     ) -> th.Tensor:
         N = hidden.shape[1]
         mask = receivers.unsqueeze(-1) & senders.unsqueeze(1)
-        logits = self.edge_logits(hidden, mask, living)
-        soft = th.softmax(logits + noise, dim=-1)[..., 1]
-        hard = (soft > 0.5).float()
-        adjacency = hard + soft - soft.detach()  # straight-through
-        adjacency = adjacency * mask.float()
+        if self.graph == "complete":
+            adjacency = mask.float()
+        else:
+            logits = self.edge_logits(hidden, mask, living)
+            soft = th.softmax(logits + noise, dim=-1)[..., 1]
+            hard = (soft > 0.5).float()
+            adjacency = hard + soft - soft.detach()  # straight-through
+            adjacency = adjacency * mask.float()
         if self.self_loops:
             eye = th.eye(N, device=hidden.device)
             adjacency = adjacency * (1 - eye) + eye * receivers.unsqueeze(-1).float()
+        self.last_adjacency = adjacency.detach()
         return adjacency
 
     def forward(

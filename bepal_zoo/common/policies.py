@@ -4,7 +4,8 @@ Per step, for all ``B x N`` agents at once::
 
     TarMAC / IC3Net / CommNet:  e = Enc(o);  m = Comm(h_prev, gates_prev, alive);  h, c = LSTM(e + m, (h_prev, c_prev))
     MAGIC:                      e = Enc(o);  h, c = LSTM(e, (h_prev, c_prev));    m = Comm(h, alive)
-    heads on f = h (or [h ; m] for MAGIC): action logits, talk/silent gate logits, value
+    MAGIC, messages_into_lstm:  e = Enc(o);  m = Comm(h_prev, alive);          h, c = LSTM(e + m, (h_prev, c_prev))
+    heads on f = h (or [h ; m] for MAGIC's own order): action logits, talk/silent gate logits, value
 
 Belief decoders read f (vector) and ``[f ; c]`` (grid); they exist only when asked for and only the
 training loss calls them: ``predict()`` and rollouts never do (shipped agents keep them, so their beliefs can
@@ -25,7 +26,16 @@ from torch.distributions import Categorical
 
 from bepal_envs.core import choice_error
 from bepal_zoo.common.belief import GridDecoder, VectorDecoder
-from bepal_zoo.common.comm import COMM_TYPES, MAGICComm, MeanComm, SequenceRows, TarMACComm, rows_of, scatter_rows
+from bepal_zoo.common.comm import (
+    COMM_TYPES,
+    MAGICComm,
+    MeanComm,
+    RowMessages,
+    SequenceRows,
+    TarMACComm,
+    rows_of,
+    scatter_rows,
+)
 from bepal_zoo.common.type_aliases import SequenceOutput, StepOutput, TeamState
 
 
@@ -39,6 +49,9 @@ class CommActorCriticPolicy(BasePolicy):
     :param hidden_size: LSTM size H
     :param gate: learn the IC3Net talk/silent gate (False: everyone always talks; ignored by MAGIC)
     :param comm_kwargs: extra arguments of the communication block
+    :param messages_into_lstm: MAGIC only: compute the messages from the previous hidden states and add them to
+        the LSTM input, in TarMAC's order, so what a teammate said is remembered; the heads then read ``h``
+        (MAGIC's own order, the default, feeds the messages to the heads only, beside ``h``)
     :param vector_decoder: ``(n_entities, n_features)`` of the vector belief decoder, or None
     :param grid_decoder: ``(channels, grid_size)`` of the grid belief decoder, or None
     :param optimizer_class: optimizer (Adam by default)
@@ -57,6 +70,7 @@ class CommActorCriticPolicy(BasePolicy):
         hidden_size: int = 64,
         gate: bool = True,
         comm_kwargs: dict[str, Any] | None = None,
+        messages_into_lstm: bool = False,
         vector_decoder: tuple[int, int] | None = None,
         grid_decoder: tuple[int, int] | None = None,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
@@ -75,6 +89,11 @@ class CommActorCriticPolicy(BasePolicy):
         self.comm_type, self.hidden_size = comm, hidden_size
         self.gated = gate and comm in ("tarmac", "ic3net")
         self.comm_kwargs = comm_kwargs or {}
+        if messages_into_lstm and comm != "magic":
+            raise ValueError(f"messages_into_lstm is an option of comm='magic' only, got comm={comm!r}")
+        self.messages_into_lstm = messages_into_lstm
+        #: the messages enter the LSTM input (TarMAC, IC3Net, CommNet, and MAGIC with messages_into_lstm)
+        self.messages_before_lstm = comm in ("tarmac", "ic3net", "commnet") or messages_into_lstm
         self.vector_shape = tuple(vector_decoder) if vector_decoder else None
         self.grid_shape = tuple(grid_decoder) if grid_decoder else None
         H = hidden_size
@@ -87,7 +106,7 @@ class CommActorCriticPolicy(BasePolicy):
             "commnet": lambda: MeanComm(H),
             "none": lambda: None,
         }[comm]()
-        self.features_size = 2 * H if comm == "magic" else H
+        self.features_size = 2 * H if comm == "magic" and not messages_into_lstm else H
         self.action_net = nn.Linear(self.features_size, self.n_actions)
         self.gate_net = nn.Linear(self.features_size, 2) if self.gated else None
         self.value_net = nn.Linear(self.features_size, 1)
@@ -102,6 +121,7 @@ class CommActorCriticPolicy(BasePolicy):
             hidden_size=self.hidden_size,
             gate=self.gated,
             comm_kwargs=self.comm_kwargs,
+            messages_into_lstm=self.messages_into_lstm,
             vector_decoder=self.vector_shape,
             grid_decoder=self.grid_shape,
             lr_schedule=self._dummy_schedule,
@@ -151,6 +171,9 @@ class CommActorCriticPolicy(BasePolicy):
             assert self.comm is not None
             senders = alive & (state.gate > 0.5) if self.gated else alive
             message = self.comm(hidden, senders, alive, living)
+        elif self.messages_into_lstm:
+            assert isinstance(self.comm, MAGICComm) and noise is not None
+            message = self.comm(hidden, alive, alive, noise, living)
         if living is None:
             encoded = self.encoder(obs)
             if message is not None:
@@ -165,7 +188,7 @@ class CommActorCriticPolicy(BasePolicy):
                 encoded = encoded + message
             features, cell_rows = self.lstm(encoded, (rows_of(hidden, living), rows_of(cell, living)))
             hidden, cell = scatter_rows(features, living, (B, N)), scatter_rows(cell_rows, living, (B, N))
-        if self.comm_type == "magic":
+        if self.comm_type == "magic" and not self.messages_into_lstm:
             assert isinstance(self.comm, MAGICComm) and noise is not None
             if living is None:
                 features = th.cat([hidden, self.comm(hidden, alive, alive, noise)], dim=-1)
@@ -350,7 +373,7 @@ class CommActorCriticPolicy(BasePolicy):
         source[0] = th.where(keep[0], th.arange(BN, device=alive.device), BN)
         source[1:] = th.where(in_play[:-1] & keep[1:], row[:-1], counts_t[:-1, None])
         sources = source.reshape(-1).index_select(0, living).split(counts)
-        message_of = None
+        message_of: RowMessages | None = None
         if self.comm_type in ("tarmac", "ic3net", "commnet"):
             assert isinstance(self.comm, (TarMACComm, MeanComm))
             if self.gated:  # a sender talked at the step before, and did not start since
@@ -359,6 +382,15 @@ class CommActorCriticPolicy(BasePolicy):
             else:
                 senders = alive
             message_of = self.comm.sequence_messages(senders, alive, rows)
+        elif self.messages_into_lstm:
+            assert isinstance(self.comm, MAGICComm) and noise is not None
+            magic = self.comm
+
+            def graph_messages(t: int, hidden: th.Tensor) -> th.Tensor:
+                dense = scatter_rows(hidden, step_living[t], (B, N))
+                return magic(dense, alive[t], alive[t], noise[t], step_living[t])
+
+            message_of = graph_messages
         zero = init_state.hidden.new_zeros(1, H)
         hidden, cell = init_state.hidden.reshape(BN, H), init_state.cell.reshape(BN, H)
         features, cells = [], []
@@ -367,7 +399,7 @@ class CommActorCriticPolicy(BasePolicy):
             cell = th.cat([cell, zero]).index_select(0, sources[t])
             x = encoded[t] if message_of is None else encoded[t] + message_of(t, hidden)
             hidden, cell = self.lstm(x, (hidden, cell))
-            if self.comm_type == "magic":
+            if self.comm_type == "magic" and not self.messages_into_lstm:
                 assert isinstance(self.comm, MAGICComm) and noise is not None
                 dense = scatter_rows(hidden, step_living[t], (B, N))
                 features.append(th.cat([hidden, self.comm(dense, alive[t], alive[t], noise[t], step_living[t])], dim=-1))
