@@ -383,11 +383,7 @@ class BEPAL(OnPolicyAlgorithm):
         logs: dict[str, list[float]] = {}
         comm = self.policy.comm
         # the scheduler's share of the gradient: does any learning signal reach MAGIC's learned graph?
-        scheduler = (
-            [*comm.scheduler.parameters(), *comm.edge.parameters()]
-            if isinstance(comm, MAGICComm) and comm.graph == "learned"
-            else []
-        )
+        scheduler = comm.scheduler_parameters() if isinstance(comm, MAGICComm) and comm.graph == "learned" else []
 
         def log(key: str, value: th.Tensor | float) -> None:
             logs.setdefault(key, []).append(value.item() if isinstance(value, th.Tensor) else float(value))

@@ -195,19 +195,25 @@ class MeanComm(nn.Module):
 
 
 class GraphAttention(nn.Module):
-    """Dense multi-head graph attention (GAT) over a given ``(B, N, N)`` adjacency (receiver, sender).
+    """Dense multi-head graph attention (GAT) over a given ``(B, N, N)`` adjacency (receiver, sender), as MAGIC's.
 
     :param concat: concatenate the heads (else average them)
+    :param normalize: renormalise the weights over the edges after multiplying them by the adjacency (MAGIC's
+        ``*_gat_normalize``; without it a receiver's weights sum to less than 1 where senders are off)
+    :param bias: add a learned bias to the output (MAGIC's layers have one, zero at the start)
     """
 
-    def __init__(self, in_size: int, out_size: int, n_heads: int, concat: bool) -> None:
+    def __init__(
+        self, in_size: int, out_size: int, n_heads: int, concat: bool, normalize: bool = True, bias: bool = False
+    ) -> None:
         super().__init__()
-        self.n_heads, self.out_size, self.concat = n_heads, out_size, concat
+        self.n_heads, self.out_size, self.concat, self.normalize = n_heads, out_size, concat, normalize
         self.proj = nn.Linear(in_size, n_heads * out_size, bias=False)
         self.att_recv = nn.Parameter(th.empty(n_heads, out_size))
         self.att_send = nn.Parameter(th.empty(n_heads, out_size))
         nn.init.xavier_uniform_(self.att_recv)
         nn.init.xavier_uniform_(self.att_send)
+        self.bias = nn.Parameter(th.zeros(out_size if not concat else n_heads * out_size)) if bias else None
 
     def forward(self, x: th.Tensor, adjacency: th.Tensor, living: th.Tensor | None = None) -> th.Tensor:
         """:param living: agents in play; the others' ``x`` is zero, and so their projection (no bias)"""
@@ -218,32 +224,48 @@ class GraphAttention(nn.Module):
         logits = F.leaky_relu(logits, 0.2)  # (B, heads, N_recv, N_send)
         adjacency = adjacency.unsqueeze(1)
         # MAGIC's order: the softmax runs over every sender, edge or not (a non-edge's logit is 0), then the
-        # weights are multiplied by the adjacency and renormalised over the edges. The values are the softmax
-        # over the edges alone, but an edge that is off keeps a gradient through the straight-through
-        # adjacency, so the scheduler can learn to switch it on (a softmax masked to the edges gives it none,
-        # and the learned graphs then emptied: docs/results/graph-pp/)
+        # weights are multiplied by the adjacency and (normalize) renormalised over the edges. The values are
+        # the softmax over the edges alone, but an edge that is off keeps a gradient through the
+        # straight-through adjacency, so the scheduler can learn to switch it on (a softmax masked to the
+        # edges gives it none, and the learned graphs then emptied: docs/results/graph-pp/)
         weights = th.softmax(logits * adjacency, dim=-1) * adjacency
-        weights = weights + 1e-15  # a receiver without any edge: 0 / 0 would be NaN
-        weights = weights / weights.sum(-1, keepdim=True) * adjacency
+        if self.normalize:
+            weights = weights + 1e-15  # a receiver without any edge: 0 / 0 would be NaN
+            weights = weights / weights.sum(-1, keepdim=True) * adjacency
         out = weights @ h
-        return out.transpose(1, 2).reshape(B, N, -1) if self.concat else out.mean(1)
+        out = out.transpose(1, 2).reshape(B, N, -1) if self.concat else out.mean(1)
+        return out if self.bias is None else out + self.bias
+
+
+def _scheduler(in_size: int) -> tuple[nn.Sequential, nn.Linear]:
+    """One MAGIC sub-scheduler: the MLP that reads ``[x_i ; x_j]`` of a pair, and its 2-way edge logits."""
+    width = in_size // 2
+    return nn.Sequential(nn.Linear(2 * in_size, width), nn.ReLU(), nn.Linear(width, width), nn.ReLU()), nn.Linear(width, 2)
 
 
 class MAGICComm(nn.Module):
     """MAGIC: a scheduler draws a directed hard graph, two graph-attention rounds carry the messages.
 
-    The scheduler scores every ordered pair from ``[h_i ; h_j]`` with an MLP and samples a hard Gumbel-softmax
-    edge (straight-through). The Gumbel noise is an input, so an update can replay the rollout's graphs.
+    A sub-scheduler scores every ordered pair from ``[h_i ; h_j]`` (or from a GAT encoding of the hidden states
+    over the complete graph, ``encoder_heads``) and samples a hard Gumbel-softmax edge (straight-through). The
+    Gumbel noise is an input, so an update can replay the rollout's graphs. The defaults are the zoo's graph
+    family; ``encoder_heads=8, encoder_size=32, second_graph=True, self_loops=False, gat_bias=True`` (with
+    ``hidden_size=128``) is the computation of the MAGIC authors' Predator-Prey script.
 
     :param gat_hidden: size per head of the first round
     :param gat_heads: heads of the first round (concatenated)
     :param gat_heads_out: heads of the second round (averaged)
-    :param self_loops: always let an agent hear itself, so no receiver is left without a neighbour
-    :param graph: ``"learned"`` (the scheduler's graph) or ``"complete"`` (every living pair: the scheduler is
+    :param self_loops: always let an agent hear itself, so no receiver is left without a neighbour (MAGIC's
+        ``self_loop_type`` 1); False: the scheduler decides the self-edge too (type 2)
+    :param graph: ``"learned"`` (the scheduler's graph) or ``"complete"`` (every living pair: the schedulers are
         kept but unused, for ablations)
+    :param encoder_heads: heads of the GAT encoder the schedulers read (0: they read the hidden states)
+    :param encoder_size: its output size
+    :param second_graph: a second sub-scheduler draws the second round's graph (else both rounds share one)
+    :param gat_bias: the graph-attention rounds add a learned bias
 
-    The last graph drawn is kept, detached, as ``last_adjacency`` ``(B, N, N)`` (receiver, sender), so rollouts
-    can log how dense the scheduled graphs are.
+    The last first-round graph drawn is kept, detached, as ``last_adjacency`` ``(B, N, N)`` (receiver,
+    sender), so rollouts can log how dense the scheduled graphs are.
     """
 
     def __init__(
@@ -254,74 +276,105 @@ class MAGICComm(nn.Module):
         gat_heads_out: int = 1,
         self_loops: bool = True,
         graph: str = "learned",
+        encoder_heads: int = 0,
+        encoder_size: int = 32,
+        second_graph: bool = False,
+        gat_bias: bool = False,
     ) -> None:
         super().__init__()
         if graph not in MAGIC_GRAPHS:
             raise choice_error("graph", graph, MAGIC_GRAPHS)
-        self.scheduler = nn.Sequential(
-            nn.Linear(2 * hidden_size, hidden_size // 2), nn.ReLU(), nn.Linear(hidden_size // 2, hidden_size // 2), nn.ReLU()
+        self.encoder = (
+            GraphAttention(hidden_size, encoder_size, encoder_heads, concat=False, normalize=False, bias=gat_bias)
+            if encoder_heads
+            else None
         )
-        self.edge = nn.Linear(hidden_size // 2, 2)
-        self.round1 = GraphAttention(hidden_size, gat_hidden, gat_heads, concat=True)
-        self.round2 = GraphAttention(gat_hidden * gat_heads, hidden_size, gat_heads_out, concat=False)
+        scheduler_in = encoder_size if encoder_heads else hidden_size
+        self.scheduler, self.edge = _scheduler(scheduler_in)
+        self.scheduler2, self.edge2 = _scheduler(scheduler_in) if second_graph else (None, None)
+        self.round1 = GraphAttention(hidden_size, gat_hidden, gat_heads, concat=True, bias=gat_bias)
+        self.round2 = GraphAttention(gat_hidden * gat_heads, hidden_size, gat_heads_out, concat=False, bias=gat_bias)
         self.self_loops, self.graph = self_loops, graph
         self.last_adjacency: th.Tensor | None = None
 
+    def scheduler_parameters(self) -> list[nn.Parameter]:
+        """The parameters that only the graphs' drawing reads (the sub-schedulers and their encoder)."""
+        parts = [self.encoder, self.scheduler, self.edge, self.scheduler2, self.edge2]
+        return [p for part in parts if part is not None for p in part.parameters()]
+
+    @property
+    def n_graphs(self) -> int:
+        return 1 if self.scheduler2 is None else 2
+
     def noise_shape(self, n_envs: int, n_agents: int) -> tuple[int, ...]:
-        return (n_envs, n_agents, n_agents, 2)
+        return (n_envs, n_agents, n_agents, 2 * self.n_graphs)
 
     def sample_noise(self, n_envs: int, n_agents: int, device: th.device) -> th.Tensor:
         uniform = th.rand(self.noise_shape(n_envs, n_agents), device=device).clamp(1e-10, 1.0 - 1e-10)
         return -th.log(-th.log(uniform))
 
-    def edge_logits(self, hidden: th.Tensor, mask: th.Tensor, living: th.Tensor | None = None) -> th.Tensor:
-        """``(B, N, N, 2)`` edge logits of every (receiver, sender) pair; with ``living``, of the pairs in ``mask``
-        only (the others are masked out of the graph, and are left 0).
+    def edge_logits(
+        self, x: th.Tensor, mask: th.Tensor, living: th.Tensor | None = None, second: bool = False
+    ) -> th.Tensor:
+        """``(B, N, N, 2)`` edge logits of every (receiver, sender) pair from ``[x_i ; x_j]`` (the second
+        sub-scheduler's with ``second``); with ``living``, of the pairs in ``mask`` only (the others are masked
+        out of the graph, and are left 0).
 
-        The scheduler's first layer on ``[h_i ; h_j]`` is ``W_recv h_i + W_send h_j + b``: with ``living`` it is
-        computed per agent and summed per pair, N times fewer products than on the concatenated pairs.
+        The first layer on ``[x_i ; x_j]`` is ``W_recv x_i + W_send x_j + b``: with ``living`` it is computed per
+        agent and summed per pair, N times fewer products than on the concatenated pairs.
         """
-        B, N, H = hidden.shape
+        scheduler, edge = (self.scheduler2, self.edge2) if second else (self.scheduler, self.edge)
+        assert scheduler is not None and edge is not None
+        B, N, H = x.shape
         if living is None:
-            pairs = th.cat([hidden.unsqueeze(2).expand(B, N, N, H), hidden.unsqueeze(1).expand(B, N, N, H)], dim=-1)
-            return self.edge(self.scheduler(pairs))
-        first = cast(nn.Linear, self.scheduler[0])
-        rows = rows_of(hidden, living)
-        slot = th.full((B * N,), -1, dtype=th.long, device=hidden.device)
-        slot[living] = th.arange(len(living), device=hidden.device)  # flat agent -> its row
+            pairs = th.cat([x.unsqueeze(2).expand(B, N, N, H), x.unsqueeze(1).expand(B, N, N, H)], dim=-1)
+            return edge(scheduler(pairs))
+        first = cast(nn.Linear, scheduler[0])
+        rows = rows_of(x, living)
+        slot = th.full((B * N,), -1, dtype=th.long, device=x.device)
+        slot[living] = th.arange(len(living), device=x.device)  # flat agent -> its row
         pair = mask.reshape(-1).nonzero().squeeze(1)  # flat (b, i, j)
         game, recv, send = pair // (N * N), pair // N % N, pair % N
         as_recv = F.linear(rows, first.weight[:, :H], first.bias)
         as_send = F.linear(rows, first.weight[:, H:])
-        x = as_recv[slot[game * N + recv]] + as_send[slot[game * N + send]]
-        logits = self.edge(self.scheduler[1:](x))
+        logits = edge(scheduler[1:](as_recv[slot[game * N + recv]] + as_send[slot[game * N + send]]))
         return scatter_rows(logits, pair, (B, N, N))
 
-    def adjacency(
-        self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, noise: th.Tensor, living: th.Tensor | None = None
+    def _draw(
+        self, x: th.Tensor, mask: th.Tensor, receivers: th.Tensor, noise: th.Tensor, living: th.Tensor | None, second: bool
     ) -> th.Tensor:
-        N = hidden.shape[1]
-        mask = receivers.unsqueeze(-1) & senders.unsqueeze(1)
+        """One hard Gumbel-softmax graph ``(B, N, N)`` over the pairs in ``mask``, straight-through."""
+        N = x.shape[1]
         if self.graph == "complete":
             adjacency = mask.float()
         else:
-            logits = self.edge_logits(hidden, mask, living)
-            soft = th.softmax(logits + noise, dim=-1)[..., 1]
+            soft = th.softmax(self.edge_logits(x, mask, living, second) + noise, dim=-1)[..., 1]
             hard = (soft > 0.5).float()
-            adjacency = hard + soft - soft.detach()  # straight-through
-            adjacency = adjacency * mask.float()
+            adjacency = (hard + soft - soft.detach()) * mask.float()  # straight-through
         if self.self_loops:
-            eye = th.eye(N, device=hidden.device)
+            eye = th.eye(N, device=x.device)
             adjacency = adjacency * (1 - eye) + eye * receivers.unsqueeze(-1).float()
-        self.last_adjacency = adjacency.detach()
         return adjacency
+
+    def adjacency(
+        self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, noise: th.Tensor, living: th.Tensor | None = None
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """The two rounds' graphs ``(B, N, N)`` (the same one twice without ``second_graph``) from the senders'
+        hidden states (zero for the others)."""
+        mask = receivers.unsqueeze(-1) & senders.unsqueeze(1)
+        x = hidden if self.encoder is None else self.encoder(hidden, mask.float(), living)
+        first = self._draw(x, mask, receivers, noise[..., :2], living, second=False)
+        self.last_adjacency = first.detach()
+        if self.scheduler2 is None:
+            return first, first
+        return first, self._draw(x, mask, receivers, noise[..., 2:4], living, second=True)
 
     def forward(
         self, hidden: th.Tensor, senders: th.Tensor, receivers: th.Tensor, noise: th.Tensor, living: th.Tensor | None = None
     ) -> th.Tensor:
         hidden = hidden * senders.unsqueeze(-1)
-        adjacency = self.adjacency(hidden, senders, receivers, noise, living)
-        x = F.elu(self.round1(hidden, adjacency, living))
+        first, second = self.adjacency(hidden, senders, receivers, noise, living)
+        x = F.elu(self.round1(hidden, first, living))
         if living is None:
-            return self.round2(x, adjacency) * receivers.unsqueeze(-1)
-        return rows_of(self.round2(x, adjacency, living), living) * rows_of(receivers.unsqueeze(-1), living)
+            return self.round2(x, second) * receivers.unsqueeze(-1)
+        return rows_of(self.round2(x, second, living), living) * rows_of(receivers.unsqueeze(-1), living)
