@@ -2,7 +2,7 @@
 
 A sampler suggests raw values (what Optuna stores and models); :func:`convert_params` maps them to the
 keyword arguments of ``BEPAL(...)``, so a trial's settings can be pasted into ``hyperparams/<algo>.yml``.
-The belief weights are the paper's lambda (``aux_coef``), mu (``vector_coef``) and nu (``grid_coef``,
+The MAGIC-family presets also tune the graph-attention sizes. The belief weights are the paper's lambda (``aux_coef``), mu (``vector_coef``) and nu (``grid_coef``,
 only where the env has a grid target), all on log scales.
 """
 
@@ -28,6 +28,14 @@ def sample_rl_params(trial: optuna.Trial) -> dict[str, Any]:
         "n_epochs": trial.suggest_categorical("n_epochs", [1, 2, 4, 8]),
         "hidden_size": trial.suggest_categorical("hidden_size", [32, 64, 128]),
         "bptt_len": trial.suggest_categorical("bptt_len", [5, 10, 20]),
+    }
+
+
+def sample_graph_params(trial: optuna.Trial) -> dict[str, Any]:
+    """MAGIC's graph-attention sizes (the MAGIC-family presets: magic, bepal_graph)."""
+    return {
+        "gat_hidden": trial.suggest_categorical("gat_hidden", [16, 32, 64]),
+        "gat_heads": trial.suggest_categorical("gat_heads", [1, 2, 4, 8]),
     }
 
 
@@ -60,6 +68,8 @@ def sample_params(trial: optuna.Trial, algo: str, env_id: str, space: str = "all
     if space == "belief" and not ALGOS[algo]["aux"]:
         raise ValueError(f"--search-space belief: {algo} has no belief loss; use a belief preset (bepal, bepal_graph)")
     params = sample_rl_params(trial) if space == "all" else {}
+    if space == "all" and ALGOS[algo]["policy"] == "MAGICPolicy":
+        params.update(sample_graph_params(trial))
     if ALGOS[algo]["aux"]:
         params.update(sample_belief_params(trial, env_id))
     return params
@@ -70,6 +80,11 @@ def convert_params(raw: dict[str, Any], base_policy_kwargs: dict[str, Any] | Non
     kwargs = dict(raw)
     if "n_steps_pow" in kwargs:
         kwargs["n_steps"] = 2 ** kwargs.pop("n_steps_pow")
-    if "hidden_size" in kwargs:
-        kwargs["policy_kwargs"] = {**(base_policy_kwargs or {}), "hidden_size": kwargs.pop("hidden_size")}
+    policy = {key: kwargs.pop(key) for key in ("hidden_size",) if key in kwargs}
+    graph = {key: kwargs.pop(key) for key in ("gat_hidden", "gat_heads") if key in kwargs}
+    if policy or graph:
+        policy_kwargs = {**(base_policy_kwargs or {}), **policy}
+        if graph:
+            policy_kwargs["comm_kwargs"] = {**policy_kwargs.get("comm_kwargs", {}), **graph}
+        kwargs["policy_kwargs"] = policy_kwargs
     return kwargs

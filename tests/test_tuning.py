@@ -33,6 +33,16 @@ def test_search_space_has_the_belief_weights_only_where_they_apply():
     assert kwargs == {"n_steps": 32, "policy_kwargs": {"gate": False, "hidden_size": 32}}
 
 
+def test_graph_presets_also_tune_the_graph_attention_sizes():
+    study = optuna.create_study()
+    for algo in ("magic", "bepal_graph"):
+        assert {"gat_hidden", "gat_heads", "hidden_size"} <= set(sample_params(study.ask(), algo, "pp"))
+    assert "gat_hidden" not in sample_params(study.ask(), "tarmac", "pp")
+    assert "gat_hidden" not in sample_params(study.ask(), "bepal_graph", "pp", "belief")
+    kwargs = convert_params({"hidden_size": 128, "gat_hidden": 16, "gat_heads": 8}, {"comm_kwargs": {"graph": "complete"}})
+    assert kwargs == {"policy_kwargs": {"hidden_size": 128, "comm_kwargs": {"graph": "complete", "gat_hidden": 16, "gat_heads": 8}}}
+
+
 def test_belief_search_space_tunes_lambda_mu_nu_alone_and_a_resumed_study_draws_anew(tmp_path):
     study = optuna.create_study()
     assert set(sample_params(study.ask(), "bepal", "pp", "belief")) == {"aux_coef", "vector_coef", "grid_coef"}
