@@ -28,7 +28,7 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.comm import MAGICComm
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.plots import markdown_table
-from bepal_zoo.utils import env_id_type, exit_with_error
+from bepal_zoo.utils import env_id_type, exit_with_error, parse_key_values
 
 
 @dataclass
@@ -112,6 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help="a Predator-Prey env id")
     parser.add_argument("--models", nargs="+", required=True, help="model zip files (e.g. a run's checkpoints)")
+    parser.add_argument(
+        "--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="env settings the models were trained with"
+    )
     parser.add_argument("--episodes", type=int, default=256, help="episodes played per model")
     parser.add_argument("--games", type=int, default=128, help="games played at once")
     parser.add_argument("--seed", type=int, default=10_000, help="seed of the games and the sampled actions")
@@ -122,13 +125,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> None:
     args = build_parser().parse_args(argv)
+    env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
     missing = [path for path in args.models if not os.path.isfile(path)]
     if missing:
         exit_with_error(f"no model file {missing[0]!r}")
     set_num_threads(args.num_threads)
     rows = []
     for path in args.models:
-        env = make_vec_env(args.env, args.games, seed=args.seed)
+        env = make_vec_env(args.env, args.games, seed=args.seed, **env_kwargs)
         try:
             model = BEPAL.load(path, device="cpu")  # without an env: no belief decoders, which play no part here
             env.seed(args.seed)
