@@ -149,6 +149,28 @@ def test_rollouts_sample_the_same_actions_with_the_same_seed(name):
     assert th.equal(runs[1][-1].state.hidden[2], th.zeros(N, H))  # game 2 never had a car
 
 
+@pytest.mark.parametrize("dense", [True, False], ids=["dense", "sparse"])
+@pytest.mark.parametrize("name", list(POLICIES))
+def test_the_update_replays_what_the_rollout_computed_step_by_step(name, dense):
+    """The sequence pass (MAGIC's messages to the heads for all steps at once) gives the log-probabilities and
+    values that ``act`` gave one step at a time, with the rollout's actions, gates and Gumbel noise."""
+    policy = make_policy(POLICIES[name])
+    obs, starts, alive, *_ = rollout_inputs(policy)
+    CommActorCriticPolicy.compute_absent_agents = dense
+    th.manual_seed(5)
+    state, steps = policy.initial_state(B), []
+    for t in range(T):
+        steps.append(policy.act(obs[t], state, starts[t], alive[t]))
+        state = steps[-1].state
+    stack = lambda field: th.stack([getattr(step, field) for step in steps])  # noqa: E731
+    noise = stack("noise") if policy.comm_type == "magic" else None
+    out = policy.evaluate_sequence(
+        obs, policy.initial_state(B), starts, alive, stack("actions"), stack("gates"), noise=noise, bptt_len=BPTT
+    )
+    for field in ("values", "log_probs"):
+        th.testing.assert_close(getattr(out, field)[alive], stack(field)[alive], rtol=1e-5, atol=1e-5)
+
+
 def test_a_step_without_any_car_gives_the_outputs_of_zero_features():
     policy = make_policy(POLICIES["tarmac"])
     obs, alive = th.zeros(B, N, OBS), th.zeros(B, N, dtype=th.bool)

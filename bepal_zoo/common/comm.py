@@ -320,16 +320,16 @@ class MAGICComm(nn.Module):
         sub-scheduler's with ``second``); with ``living``, of the pairs in ``mask`` only (the others are masked
         out of the graph, and are left 0).
 
-        The first layer on ``[x_i ; x_j]`` is ``W_recv x_i + W_send x_j + b``: with ``living`` it is computed per
-        agent and summed per pair, N times fewer products than on the concatenated pairs.
+        The first layer on ``[x_i ; x_j]`` is ``W_recv x_i + W_send x_j + b``: it is computed per agent (with
+        ``living``, per agent in play) and summed per pair, N times fewer products than on the concatenated pairs.
         """
         scheduler, edge = (self.scheduler2, self.edge2) if second else (self.scheduler, self.edge)
         assert scheduler is not None and edge is not None
         B, N, H = x.shape
-        if living is None:
-            pairs = th.cat([x.unsqueeze(2).expand(B, N, N, H), x.unsqueeze(1).expand(B, N, N, H)], dim=-1)
-            return edge(scheduler(pairs))
         first = cast(nn.Linear, scheduler[0])
+        if living is None:  # the first layer per agent, summed per pair
+            as_recv, as_send = F.linear(x, first.weight[:, :H], first.bias), F.linear(x, first.weight[:, H:])
+            return edge(scheduler[1:](as_recv.unsqueeze(2) + as_send.unsqueeze(1)))
         rows = rows_of(x, living)
         slot = th.full((B * N,), -1, dtype=th.long, device=x.device)
         slot[living] = th.arange(len(living), device=x.device)  # flat agent -> its row

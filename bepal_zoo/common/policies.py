@@ -93,7 +93,8 @@ class CommActorCriticPolicy(BasePolicy):
             raise ValueError(f"messages_into_lstm is an option of comm='magic' only, got comm={comm!r}")
         self.messages_into_lstm = messages_into_lstm
         #: the messages enter the LSTM input (TarMAC, IC3Net, CommNet, and MAGIC with messages_into_lstm)
-        self.messages_before_lstm = comm in ("tarmac", "ic3net", "commnet") or messages_into_lstm
+        #: the heads read ``[h ; m]``: MAGIC's own order
+        self.heads_read_messages = comm == "magic" and not messages_into_lstm
         self.vector_shape = tuple(vector_decoder) if vector_decoder else None
         self.grid_shape = tuple(grid_decoder) if grid_decoder else None
         H = hidden_size
@@ -157,8 +158,12 @@ class CommActorCriticPolicy(BasePolicy):
         alive: th.Tensor,
         noise: th.Tensor | None = None,
         living: th.Tensor | None = None,
+        heads_messages: bool = True,
     ) -> tuple[th.Tensor, TeamState]:
         """One step of the team: belief features and the new state (gate left unchanged).
+
+        ``heads_messages=False`` leaves MAGIC's messages to the heads out of the features (then ``h`` alone):
+        they do not enter the recurrence, so a sequence pass computes them for all steps at once.
 
         Agents out of play have zero features and state. Given ``living`` (:meth:`living_index` of ``alive``),
         every per-agent network runs on the agents in play only, and the features are their rows ``(M, F)``;
@@ -188,7 +193,7 @@ class CommActorCriticPolicy(BasePolicy):
                 encoded = encoded + message
             features, cell_rows = self.lstm(encoded, (rows_of(hidden, living), rows_of(cell, living)))
             hidden, cell = scatter_rows(features, living, (B, N)), scatter_rows(cell_rows, living, (B, N))
-        if self.comm_type == "magic" and not self.messages_into_lstm:
+        if self.comm_type == "magic" and not self.messages_into_lstm and heads_messages:
             assert isinstance(self.comm, MAGICComm) and noise is not None
             if living is None:
                 features = th.cat([hidden, self.comm(hidden, alive, alive, noise)], dim=-1)
@@ -330,13 +335,28 @@ class CommActorCriticPolicy(BasePolicy):
         features, cells = [], []
         for t in range(obs.shape[0]):
             state = self.reset_state(state, starts[t])
-            feat, state = self.core(obs[t], state, alive[t], None if noise is None else noise[t])
+            feat, state = self.core(obs[t], state, alive[t], None if noise is None else noise[t], heads_messages=False)
             features.append(feat)
             cells.append(state.cell)
             state = TeamState(state.hidden, state.cell, gates[t].float())
             if (t + 1) % bptt_len == 0:
                 state = TeamState(state.hidden.detach(), state.cell.detach(), state.gate)
-        return th.stack(features), th.stack(cells)
+        stacked = th.stack(features)
+        if self.heads_read_messages:
+            stacked = th.cat([stacked, self._messages_to_heads(stacked, alive, noise)], dim=-1)
+        return stacked, th.stack(cells)
+
+    def _messages_to_heads(
+        self, hidden: th.Tensor, alive: th.Tensor, noise: th.Tensor | None, living: th.Tensor | None = None
+    ) -> th.Tensor:
+        """MAGIC's messages to the heads for a whole sequence at once, from the hidden states ``(T, B, N, H)``:
+        ``(T, B, N, H)``, or the rows ``living`` (flat indices into ``T x B x N``) as ``(M, H)``. They are not
+        part of the recurrence, so one batched call over ``T * B`` games replaces T calls (the same values)."""
+        assert isinstance(self.comm, MAGICComm) and noise is not None
+        T, B, N, H = hidden.shape
+        games = alive.reshape(T * B, N)
+        messages = self.comm(hidden.reshape(T * B, N, H), games, games, noise.reshape(T * B, *noise.shape[2:]), living)
+        return messages if living is not None else messages.view(T, B, N, H)
 
     def _sparse_sequence(
         self,
@@ -399,16 +419,15 @@ class CommActorCriticPolicy(BasePolicy):
             cell = th.cat([cell, zero]).index_select(0, sources[t])
             x = encoded[t] if message_of is None else encoded[t] + message_of(t, hidden)
             hidden, cell = self.lstm(x, (hidden, cell))
-            if self.comm_type == "magic" and not self.messages_into_lstm:
-                assert isinstance(self.comm, MAGICComm) and noise is not None
-                dense = scatter_rows(hidden, step_living[t], (B, N))
-                features.append(th.cat([hidden, self.comm(dense, alive[t], alive[t], noise[t], step_living[t])], dim=-1))
-            else:
-                features.append(hidden)
+            features.append(hidden)
             cells.append(cell)
             if (t + 1) % bptt_len == 0:
                 hidden, cell = hidden.detach(), cell.detach()
-        return th.cat(features), th.cat(cells)
+        rows_hidden = th.cat(features)
+        if self.heads_read_messages:
+            dense = scatter_rows(rows_hidden, living, (T, B, N))
+            rows_hidden = th.cat([rows_hidden, self._messages_to_heads(dense, alive, noise, living)], dim=-1)
+        return rows_hidden, th.cat(cells)
 
     # ------------------------------------------------------------------------------------------ SB3 API
     def _predict(self, observation: Any, deterministic: bool = False) -> th.Tensor:
