@@ -1,5 +1,5 @@
 # Why MAGIC and BEPAL-GraphComm stall on pp (docs/results/graph-pp/): short seeded ablations of the magic preset
-# on pp, 1M env-steps each, against the zoo's magic and tarmac runs (campaigns/pp.yml, the same seeds and settings:
+# on pp, 1M env-steps each, against the zoo's magic and tarmac runs (campaigns/pp.yml, the same seed and settings:
 # their first 1M env-steps are these runs' baseline). python -m bepal_zoo.campaign campaigns/graph-pp.yml --jobs 2
 name: graph-pp
 log_folder: ~/bepal-runs/graph-pp
@@ -12,12 +12,8 @@ defaults:
   eval_episodes: 128
   num_threads: 1
 runs:
-  # the MAGIC authors' hidden size (their Predator-Prey script: hid_size 128)
-  - {algo: magic, env: pp, label: magic-h128, hyperparams: {policy_kwargs: {hidden_size: 128}}}
-  # BPTT over the whole 40-step episode instead of 10 steps
-  - {algo: magic, env: pp, label: magic-bptt40, hyperparams: {bptt_len: 40}}
   # MAGIC's graph attention: an edge that is off keeps a gradient (the softmax over every sender, then times the
-  # adjacency); the preset's default from here on
+  # adjacency), the graph family's default from here on (magic-v2; the zoo's pp runs before it: magic-v1)
   - {algo: magic, env: pp, label: magic-v2}
   # a complete graph instead of the learned one (the scheduler is unused): what communication alone gives
   - {algo: magic, env: pp, label: magic-complete, hyperparams: {policy_kwargs: {hidden_size: 64, comm_kwargs: {graph: complete}}}}

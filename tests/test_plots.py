@@ -92,6 +92,20 @@ def test_training_curve_of_a_progress_column_smoothed(tmp_path):
     assert out.stat().st_size > 1000
 
 
+def test_curves_of_algos_from_several_run_roots_each_from_the_first_root_that_has_it(tmp_path, monkeypatch):
+    for root, algo, value in (("a", "tarmac", "0.1"), ("b", "tarmac", "0.9"), ("b", "magic", "0.5")):
+        folder = tmp_path / root / algo / "pp_1"
+        os.makedirs(folder)
+        (folder / "progress.csv").write_text(f"time/total_timesteps,train/talk_rate\n100,{value}\n200,{value}\n")
+    drawn = {}
+    monkeypatch.setattr("bepal_zoo.plots.learning_curves.plot", lambda curves, *rest: drawn.update(curves))
+    roots = [str(tmp_path / "a"), str(tmp_path / "b")]
+    main(["-f", *roots, "--algos", "tarmac", "magic", "--env", "pp", "--source", "train", "--key", "train/talk_rate"])
+    assert [c[1].tolist() for c in drawn["tarmac"]] == [[0.1, 0.1]] and [c[1].tolist() for c in drawn["magic"]] == [[0.5, 0.5]]
+    with pytest.raises(SystemExit):
+        main(["-f", *roots, "--algos", "bepal", "--env", "pp"])
+
+
 def test_summary_table(tmp_path):
     fake_run(tmp_path / "tarmac" / "pp_1", 3)
     with open(tmp_path / "tarmac" / "pp_1" / "progress.csv", "w") as file:

@@ -119,7 +119,9 @@ def plot(
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("-f", "--log-folder", default="logs")
+    parser.add_argument(
+        "-f", "--log-folder", nargs="+", default=["logs"], help="run roots; each algo is read from the first that has it"
+    )
     parser.add_argument("--algos", nargs="+", required=True)
     parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV")
     parser.add_argument(
@@ -143,10 +145,11 @@ def main(argv: list[str] | None = None) -> None:
 def plot_runs(args: argparse.Namespace) -> None:
     """The figure of ``main``'s arguments (each algo's runs on one env, one line each)."""
     curves = {}
+    roots = [args.log_folder] if isinstance(args.log_folder, str) else args.log_folder
     for algo in args.algos:
-        folders = run_folders(args.log_folder, algo, args.env)
+        folders = next((found for root in roots if (found := run_folders(root, algo, args.env))), [])
         if not folders:
-            raise FileNotFoundError(f"No runs of {algo} on {args.env} under {args.log_folder}")
+            raise FileNotFoundError(f"No runs of {algo} on {args.env} under {' or '.join(roots)}")
         curves[algo] = [running_mean(*read_curve(folder, args.key, args.source), args.smooth) for folder in folders]
     marks = [(float(steps), label) for steps, label in args.mark]
     levels = [(float(value), label) for value, label in args.level]
