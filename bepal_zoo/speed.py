@@ -17,6 +17,7 @@ lets the env's teacher act in every game and adds the imitation loss (the warm-u
 ``--repeats R`` measures the three R times, interleaved, and prints the medians and training / env only (for
 engine-bound envs like GRF, how close training comes to what the engine alone can do; timings on a shared
 machine drift, and interleaving spreads the drift over all three).
+``--profile-update ROWS`` prints, per env, torch.profiler's ROWS op kinds that took most of one update's time.
 ``--workers 1 2`` then times full training with that many data-parallel workers (``torch.distributed``, gloo
 on loopback, ``--num-threads`` each), the games and minibatches of ``--n-envs`` / ``--batch-size`` split
 over them as ``torchrun ... bepal_zoo.train`` does (``--scaling weak``: each worker gets ``--n-envs`` games, the
@@ -112,6 +113,20 @@ def training_speed(model: BEPAL, iterations: int) -> float:
     return iterations * rollout / (time.perf_counter() - start)
 
 
+def profile_update(model: BEPAL, rows: int) -> str:
+    """torch.profiler's table of the ``rows`` op kinds that took the most time (self CPU) in one update of
+    ``model`` (after a rollout), and the update's wall time."""
+    from torch.profiler import ProfilerActivity, profile
+
+    model.learn(model.n_steps * model.n_envs)  # a rollout in the buffer and the logger set up
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        start = time.perf_counter()
+        model.train()
+        seconds = time.perf_counter() - start
+    table = prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=rows, max_name_column_width=44)
+    return f"one update ({model.n_steps * model.n_envs:,} env-steps, {model.n_epochs} epochs): {seconds:.2f} s profiled\n{table}"
+
+
 def _training_worker(rank: int, workers: int, port: int, args: argparse.Namespace, env_id: str, queue: Any) -> None:
     """One data-parallel worker: its share of the games, the same model, timed over the same updates."""
     dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=workers)
@@ -166,6 +181,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--teacher", action="store_true", help="the env's teacher acts and is imitated (warm-up)")
     parser.add_argument("--repeats", type=positive_int, default=1, help="interleaved measurements; medians are printed")
     parser.add_argument(
+        "--profile-update", type=int, default=0, metavar="ROWS", help="also print the ROWS costliest op kinds of one update"
+    )
+    parser.add_argument(
         "--workers", type=positive_int, nargs="+", default=[], metavar="P", help="also time P data-parallel workers"
     )
     parser.add_argument(
@@ -210,6 +228,8 @@ def main(argv: list[str] | None = None) -> None:
         env_only, rollout, training = np.median(np.array(runs), axis=0)
         ratio = np.median([run[2] / run[0] for run in runs])
         print(f"{env_id:<16}{env_only:>12,.0f}{rollout:>12,.0f}{training:>12,.0f}{ratio:>11.2f}", flush=True)
+        if args.profile_update:
+            print(profile_update(model, args.profile_update), flush=True)
         model.get_env().close()  # type: ignore[union-attr]
     if args.workers:
         print(f"\n{'env':<16}{'workers':>8}{'training':>12}{'speed-up':>10}   (global env-steps/s, medians)")

@@ -154,6 +154,18 @@ def test_benchmark_runs(capsys):
     assert env_only > rollout > training > 0 and 0 < ratio < 1  # each stage adds work
 
 
+def test_benchmark_profiles_one_update_by_op_kind(capsys):
+    from bepal_zoo.speed import main as benchmark
+
+    argv = ["--envs", "pp", "--n-envs", "4", "--iterations", "1", "--num-threads", "1", "--n-epochs", "2"]
+    benchmark([*argv, "--profile-update", "5"])
+    out = capsys.readouterr().out
+    assert re.search(r"one update \(160 env-steps, 2 epochs\): [\d.]+ s profiled", out)
+    table = out[out.index("Self CPU %"):]
+    assert "aten::mm" in table or "aten::addmm" in table  # the linear layers' products
+    assert len(re.findall(r"^\s+aten::\S+", table, re.M)) == 5
+
+
 def test_benchmark_passes_env_kwargs_to_the_games():
     from bepal_zoo.speed import make_model
 
