@@ -46,12 +46,14 @@ class GridDecoder(nn.Module):
         if grid_size % 2:
             raise ValueError(f"grid_size must be even (the decoder upsamples by 2), got {grid_size}")
         self.base = grid_size // 2
-        self.fc = nn.Sequential(nn.Linear(in_size, 32 * self.base * self.base), nn.ReLU())
+        # in-place ReLUs: no layer's backward reads what they overwrite, and their own backward reads the output
+        # (the same values and gradients bit for bit, without allocating the decoder's largest tensors twice)
+        self.fc = nn.Sequential(nn.Linear(in_size, 32 * self.base * self.base), nn.ReLU(inplace=True))
         self.cnn = nn.Sequential(
             nn.ConvTranspose2d(32, 16, 3, stride=2, padding=1, output_padding=1),
-            nn.ReLU(),
+            nn.ReLU(inplace=True),
             nn.Conv2d(16, 8, 3, padding=1),
-            nn.ReLU(),
+            nn.ReLU(inplace=True),
             nn.Conv2d(8, channels, 1),
             nn.Sigmoid(),
         )
