@@ -17,21 +17,29 @@ runs:
   - {algo: bepal, env: pp}
   # the belief weights before tuning, at the full budget (is the 500k study's choice better at 2M?)
   - {algo: bepal, env: pp, label: bepal-defaults, hyperparams: {aux_coef: 1.0, vector_coef: 1.0, grid_coef: 0.05}}
+  # the graph family: MAGIC's own graph attention (docs/results/graph-pp/); the runs before it are labelled -v1
   - {algo: magic, env: pp}
   - {algo: bepal_graph, env: pp}
-  - {algo: tarmac, env: pp-obstacles}
-  - {algo: bepal, env: pp-obstacles}
   - {algo: magic, env: pp-obstacles}
   - {algo: bepal_graph, env: pp-obstacles}
-  - {algo: tarmac, env: pp-moving}
-  - {algo: bepal, env: pp-moving}
   - {algo: magic, env: pp-moving}
   - {algo: bepal_graph, env: pp-moving}
+  # the graph family before the fix (a softmax masked to the edges: the learned graphs emptied), kept as trained
+  - {algo: magic, env: pp, label: magic-v1}
+  - {algo: bepal_graph, env: pp, label: bepal_graph-v1}
+  - {algo: tarmac, env: pp-obstacles}
+  - {algo: bepal, env: pp-obstacles}
+  - {algo: magic, env: pp-obstacles, label: magic-v1}
+  - {algo: bepal_graph, env: pp-obstacles, label: bepal_graph-v1}
+  - {algo: tarmac, env: pp-moving}
+  - {algo: bepal, env: pp-moving}
+  - {algo: magic, env: pp-moving, label: magic-v1}
+  - {algo: bepal_graph, env: pp-moving, label: bepal_graph-v1}
   # the belief-weight studies' winners (docs/results/pp-zoo/tuning/, 500k env-steps) at the full budget, against
   # the YAML's weights (bepal above): does the short study's choice hold at 2M with 3 seeds?
   - {algo: bepal, env: pp-obstacles, label: bepal-tuned, hyperparams: {aux_coef: 3.39, vector_coef: 0.164, grid_coef: 0.00134}}
   - {algo: bepal, env: pp-moving, label: bepal-tuned, hyperparams: {aux_coef: 0.0747, vector_coef: 0.263, grid_coef: 0.00134}}
-  - {algo: bepal_graph, env: pp-obstacles, label: bepal_graph-tuned, hyperparams: {aux_coef: 0.162, vector_coef: 5.04, grid_coef: 0.00417}}
+  - {algo: bepal_graph, env: pp-obstacles, label: bepal_graph-tuned-v1, hyperparams: {aux_coef: 0.162, vector_coef: 5.04, grid_coef: 0.00417}}
   # extra baselines, as the budget allows
   - {algo: ic3net, env: pp}
   - {algo: commnet, env: pp}
