@@ -57,11 +57,12 @@ def make_sampler(name: str, n_startup_trials: int, seed: int | None) -> BaseSamp
 
 
 class TrialSeededSampler(BaseSampler):
-    """Draws trial ``n`` with its own sampler seeded ``seed + n``.
+    """Draws trial ``n`` with its own sampler, seeded from ``(seed, n)`` (numpy's ``SeedSequence``).
 
     Trial numbers are unique within a study, so workers sharing a study and a restarted worker never repeat
     another trial's draws (one shared seed made them draw the same values), and each trial's draws follow
-    from its number alone.
+    from its seed and number alone. Workers started with different seeds do not collide either (``seed + n``
+    did: trial 1 of seed 2 drew what trial 2 of seed 1 drew).
     """
 
     def __init__(self, factory: Callable[[int | None], BaseSampler], seed: int | None) -> None:
@@ -70,7 +71,8 @@ class TrialSeededSampler(BaseSampler):
 
     def _sampler(self, trial: optuna.trial.FrozenTrial) -> BaseSampler:
         if trial.number not in self._samplers:
-            self._samplers[trial.number] = self.factory(None if self.seed is None else self.seed + trial.number)
+            seed = None if self.seed is None else int(np.random.SeedSequence([self.seed, trial.number]).generate_state(1)[0])
+            self._samplers[trial.number] = self.factory(seed)
         return self._samplers[trial.number]
 
     def infer_relative_search_space(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> dict[str, Any]:

@@ -184,6 +184,23 @@ def test_workers_sharing_a_study_with_one_seed_draw_different_trials_and_a_trial
     assert replay.ask().suggest_float("x", 0.0, 1.0) == draws[0]  # trial 0 draws as trial 0 did
 
 
+def test_workers_with_neighbouring_seeds_do_not_draw_the_same_trials(tmp_path):
+    storage = f"sqlite:///{tmp_path}/study.db"
+    studies = [
+        optuna.create_study(
+            study_name="s", storage=storage, load_if_exists=True,
+            sampler=TrialSeededSampler(lambda seed: make_sampler("random", 5, seed), seed=seed),
+        )
+        for seed in (1, 2)
+    ]
+    draws = []
+    for study in (studies[0], studies[1], studies[0], studies[1]):  # trials 0-3 alternate between the workers
+        trial = study.ask()
+        draws.append(trial.suggest_float("x", 0.0, 1.0))
+        study.tell(trial, 0.0)
+    assert len(set(draws)) == 4  # seed + n gave trial 1 of seed 2 the draws of trial 2 of seed 1
+
+
 def test_a_killed_workers_running_trial_is_failed_at_the_next_start(tmp_path):
     study = optuna.create_study(storage=f"sqlite:///{tmp_path}/study.db")
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
