@@ -20,6 +20,7 @@ COMMANDS = {
     "belief-correlation": ("bepal_zoo.analysis.belief_correlation", "belief accuracy against performance, episode by episode"),
     "two-by-two": ("bepal_zoo.analysis.two_by_two", "two methods under two settings, with effects and intervals"),
     "at-budget": ("bepal_zoo.analysis.at_budget", "each run's training evaluation at a budget, as a scores.csv"),
+    "graphs": ("bepal_zoo.analysis.graphs", "how dense a MAGIC-family model's graphs are, and who talks"),
     "plot-curves": ("bepal_zoo.plots.curves", "learning curves of several algorithms and envs"),
     "plot-learning-curves": ("bepal_zoo.plots.learning_curves", "learning curves of zoo runs, each seed and their mean"),
     "plot-summary": ("bepal_zoo.plots.summary", "budget, wall time, last and best evaluation of each run"),
