@@ -14,6 +14,6 @@ defaults:
 runs:
   # MAGIC's graph attention: an edge that is off keeps a gradient (the softmax over every sender, then times the
   # adjacency), the graph family's default from here on (magic-v2; the zoo's pp runs before it: magic-v1)
-  - {algo: magic, env: pp, label: magic-v2}
+  - {algo: magic, env: pp, label: magic-v2, seeds: [1, 2, 3]}
   # a complete graph instead of the learned one (the scheduler is unused): what communication alone gives
   - {algo: magic, env: pp, label: magic-complete, hyperparams: {policy_kwargs: {hidden_size: 64, comm_kwargs: {graph: complete}}}}
