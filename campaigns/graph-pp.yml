@@ -16,4 +16,7 @@ runs:
   # adjacency), the graph family's default from here on (magic-v2; the zoo's pp runs before it: magic-v1)
   - {algo: magic, env: pp, label: magic-v2, seeds: [1, 2, 3]}
   # a complete graph instead of the learned one (the scheduler is unused): what communication alone gives
-  - {algo: magic, env: pp, label: magic-complete, hyperparams: {policy_kwargs: {hidden_size: 64, comm_kwargs: {graph: complete}}}}
+  - {algo: magic, env: pp, label: magic-complete, seeds: [1, 2, 3], hyperparams: {policy_kwargs: {hidden_size: 64, comm_kwargs: {graph: complete}}}}
+  # the MAGIC authors' Predator-Prey computation (a GAT encoder for the schedulers, two learned graphs, scheduled
+  # self-loops, GAT biases, hidden 128), the zoo's PPO settings otherwise: does MAGIC's own form keep its graphs?
+  - {algo: magic, env: pp, label: magic-authors, seeds: [1, 2, 3], hyperparams: {policy_kwargs: {hidden_size: 128, comm_kwargs: {encoder_heads: 8, encoder_size: 32, second_graph: true, self_loops: false, gat_bias: true}}}}

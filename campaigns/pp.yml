@@ -17,14 +17,9 @@ runs:
   - {algo: bepal, env: pp}
   # the belief weights before tuning, at the full budget (is the 500k study's choice better at 2M?)
   - {algo: bepal, env: pp, label: bepal-defaults, hyperparams: {aux_coef: 1.0, vector_coef: 1.0, grid_coef: 0.05}}
-  # the graph family: MAGIC's own graph attention (docs/results/graph-pp/); the runs before it are labelled -v1
-  - {algo: magic, env: pp}
-  - {algo: bepal_graph, env: pp}
-  - {algo: magic, env: pp-obstacles}
-  - {algo: bepal_graph, env: pp-obstacles}
-  - {algo: magic, env: pp-moving}
-  - {algo: bepal_graph, env: pp-moving}
-  # the graph family before the fix (a softmax masked to the edges: the learned graphs emptied), kept as trained
+  # the graph family (magic, bepal_graph) is retrained on the three maps once docs/results/graph-pp/ settles its
+  # preset; the runs below, labelled -v1, had a graph attention that gave off edges no gradient (their learned
+  # graphs emptied), kept as trained
   - {algo: magic, env: pp, label: magic-v1}
   - {algo: bepal_graph, env: pp, label: bepal_graph-v1}
   - {algo: tarmac, env: pp-obstacles}
