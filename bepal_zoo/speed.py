@@ -54,6 +54,7 @@ def make_model(
     teacher: bool = False,
     batch_size: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
+    comm_kwargs: dict[str, Any] | None = None,
 ) -> BEPAL:
     game = get_spec(env_id).game
     grid = game.has_belief_grid
@@ -75,7 +76,7 @@ def make_model(
         n_epochs=n_epochs,
         batch_size=None if n_epochs == 1 else batch_size or max(n_envs // 4, 1),
         clip_range=None if n_epochs == 1 else 0.2,
-        policy_kwargs={"hidden_size": hidden, "comm": comm},
+        policy_kwargs={"hidden_size": hidden, "comm": comm, "comm_kwargs": comm_kwargs or {}},
         seed=seed,
     )
 
@@ -147,6 +148,7 @@ def _training_worker(rank: int, workers: int, port: int, args: argparse.Namespac
             n_steps=args.n_steps,
             batch_size=batch_size,
             env_kwargs=args.env_kwargs,
+            comm_kwargs=args.comm_kwargs,
         )
         speed = training_speed(model, args.iterations)
         if rank == 0:
@@ -181,6 +183,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--teacher", action="store_true", help="the env's teacher acts and is imitated (warm-up)")
     parser.add_argument("--repeats", type=positive_int, default=1, help="interleaved measurements; medians are printed")
     parser.add_argument(
+        "--comm-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="communication block settings (graph:complete for MAGIC)"
+    )
+    parser.add_argument(
         "--profile-update", type=int, default=0, metavar="ROWS", help="also print the ROWS costliest op kinds of one update"
     )
     parser.add_argument(
@@ -197,6 +202,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     args = parser.parse_args(argv)
     args.env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
+    args.comm_kwargs = parse_key_values(args.comm_kwargs, "--comm-kwargs")
     set_num_threads(args.num_threads)
     print(
         f"B={args.n_envs} threads={args.num_threads} comm={args.comm} grid_every={args.grid_every} "
@@ -215,6 +221,7 @@ def main(argv: list[str] | None = None) -> None:
             teacher=args.teacher,
             batch_size=args.batch_size,
             env_kwargs=args.env_kwargs,
+            comm_kwargs=args.comm_kwargs,
         )
         runs = []
         for _ in range(args.repeats):

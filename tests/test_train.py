@@ -172,6 +172,9 @@ def test_benchmark_passes_env_kwargs_to_the_games():
     model = make_model("tj-easy", 4, None, 8, "tarmac", env_kwargs={"add_rate": 0.05})
     assert model.get_env().game.config.add_rate == 0.05
     model.get_env().close()
+    graph = make_model("pp", 4, None, 8, "magic", comm_kwargs={"graph": "complete"})  # --comm-kwargs graph:complete
+    assert graph.policy.comm.graph == "complete"
+    graph.get_env().close()
 
 
 def test_env_benchmark_runs(capsys):
