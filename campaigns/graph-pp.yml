@@ -22,7 +22,5 @@ runs:
   - {algo: magic, env: pp, label: magic-authors, seeds: [1, 2, 3], hyperparams: {policy_kwargs: {hidden_size: 128, comm_kwargs: {encoder_heads: 8, encoder_size: 32, second_graph: true, self_loops: false, gat_bias: true}}}}
   # the same at the zoo's hidden size 64 (is 128 what keeps the graphs, or the machinery?)
   - {algo: magic, env: pp, label: magic-authors-h64, hyperparams: {policy_kwargs: {hidden_size: 64, comm_kwargs: {encoder_heads: 8, encoder_size: 32, second_graph: true, self_loops: false, gat_bias: true}}}}
-  # BEPAL-GraphComm in the MAGIC authors' form: does the belief loss still help once MAGIC communicates?
-  - {algo: bepal_graph, env: pp, label: bepal_graph-authors, seeds: [1, 2, 3], hyperparams: {policy_kwargs: {hidden_size: 128, comm_kwargs: {encoder_heads: 8, encoder_size: 32, second_graph: true, self_loops: false, gat_bias: true}}}}
   # MAGIC's messages into the LSTM input (TarMAC's order), on the learned graph
   - {algo: magic, env: pp, label: magic-into-lstm, hyperparams: {policy_kwargs: {hidden_size: 64, messages_into_lstm: true}}}

@@ -17,9 +17,15 @@ runs:
   - {algo: bepal, env: pp}
   # the belief weights before tuning, at the full budget (is the 500k study's choice better at 2M?)
   - {algo: bepal, env: pp, label: bepal-defaults, hyperparams: {aux_coef: 1.0, vector_coef: 1.0, grid_coef: 0.05}}
-  # the graph family (magic, bepal_graph) is retrained on the three maps once docs/results/graph-pp/ settles its
-  # preset; the runs below, labelled -v1, had a graph attention that gave off edges no gradient (their learned
-  # graphs emptied), kept as trained
+  # the graph family in the MAGIC authors' Predator-Prey form (hyperparams/magic.yml, docs/results/graph-pp/)
+  - {algo: magic, env: pp}
+  - {algo: bepal_graph, env: pp}
+  - {algo: magic, env: pp-obstacles}
+  - {algo: bepal_graph, env: pp-obstacles}
+  - {algo: magic, env: pp-moving}
+  - {algo: bepal_graph, env: pp-moving}
+  # the graph family before it (labelled -v1: a graph attention that gave off edges no gradient, so the learned
+  # graphs emptied; the schedulers on h, one graph, hidden 64), kept as trained
   - {algo: magic, env: pp, label: magic-v1}
   - {algo: bepal_graph, env: pp, label: bepal_graph-v1}
   - {algo: tarmac, env: pp-obstacles}

@@ -18,7 +18,14 @@ pp: &pp
   max_grad_norm: 0.5
   bptt_len: 10
   num_threads: 1
-  policy_kwargs: {hidden_size: 64}
+  # the MAGIC authors' Predator-Prey form (their train_pp_medium.sh): the schedulers read a GAT encoding
+  # (8 heads of 32) of the hidden states over the complete graph, each round has its own learned graph, the
+  # schedulers decide the self-edges, the attention rounds have biases, hidden 128. The zoo's earlier form
+  # (schedulers on h, one graph for both rounds, hidden 64) let the learned graphs withhold the seers' messages
+  # in 3 seeds of 4 even with MAGIC's gradient; this one in none of 3 (docs/results/graph-pp/)
+  policy_kwargs:
+    hidden_size: 128
+    comm_kwargs: {encoder_heads: 8, encoder_size: 32, second_graph: true, self_loops: false, gat_bias: true}
 
 pp-obstacles:
   <<: *pp
@@ -50,7 +57,9 @@ tj-easy: &tj
   bptt_len: 10
   num_threads: 1
   # always talk, as IC3Net/MAGIC (and the authors' BEPAL code, master branch) fix the gate in TJ; a learned gate lost 1 seed of 3
-  policy_kwargs: {hidden_size: 128, gate: false}
+  # MAGIC on Traffic Junction as its authors train it (train_tj_hard.sh): both rounds on the complete graph of
+  # the cars in play, with self-loops
+  policy_kwargs: {hidden_size: 128, gate: false, comm_kwargs: {graph: complete}}
   # IC3Net's curriculum: add_rate from 0.1 to 0.3 over the first half (evaluation always at 0.3)
   curriculum: {add_rate: [0.1, 0.3, 0.5]}
 
