@@ -1,0 +1,45 @@
+algo: magic
+conf_file: null
+deterministic_eval: false
+device: null
+env: pp
+env_kwargs: {}
+env_packages: []
+eval_env_kwargs: {}
+eval_episodes: 128
+eval_freq: 50000
+hyperparams:
+  policy_kwargs:
+    comm_kwargs:
+      encoder_heads: 8
+      encoder_size: 32
+      gat_bias: true
+      second_graph: true
+      self_loops: false
+    hidden_size: 128
+log_folder: logs
+log_interval: -1
+max_total_trials: null
+n_envs: 0
+n_eval_envs: null
+n_evaluations: 10
+n_jobs: 1
+n_startup_trials: 5
+n_timesteps: 1000000
+n_trials: 50
+num_threads: 1
+optimize_hyperparameters: false
+progress: false
+protocol: zoo
+pruner: median
+run_folder: /root/bepal-runs/graph-pp/magic-authors/pp_3
+sampler: tpe
+save_freq: 250000
+search_space: all
+seed: 3
+storage: null
+study_name: null
+tensorboard_log: ''
+trained_agent: ''
+trial_id: null
+verbose: 0
