@@ -163,7 +163,8 @@ def test_benchmark_profiles_one_update_by_op_kind(capsys):
     assert re.search(r"one update \(160 env-steps, 2 epochs\): [\d.]+ s profiled", out)
     table = out[out.index("Self CPU %"):]
     assert "aten::mm" in table or "aten::addmm" in table  # the linear layers' products
-    assert len(re.findall(r"^\s+aten::\S+", table, re.M)) == 5
+    rows = table.split("\n")[2:]  # after the header and its rule, up to the closing rule
+    assert len(rows[: next(i for i, line in enumerate(rows) if line.startswith("---"))]) == 5
 
 
 def test_benchmark_passes_env_kwargs_to_the_games():
