@@ -69,3 +69,24 @@ def test_the_command_writes_one_row_per_model_and_rejects_other_policies(tmp_pat
     with pytest.raises(SystemExit):
         main(["--env", "pp", *sizes, "--models", tarmac_path, "--episodes", "8", "--games", "8"])
     assert "MAGIC-family model" in capsys.readouterr().err
+
+
+def test_training_logs_the_drawn_graphs_density_and_the_schedulers_gradient(tmp_path):
+    import csv
+    import os
+
+    from bepal_zoo.train import train
+
+    def run(label, *extra):
+        folder = str(tmp_path / label)
+        argv = ["--algo", "magic", "--env", "pp", "-n", "640", "--eval-freq", "-1", "--verbose", "0", "--num-threads", "1"]
+        train([*argv, "--run-folder", folder, "--hyperparams", "n_envs:8", "n_steps:40", "batch_size:4", *extra])
+        with open(os.path.join(folder, "progress.csv")) as file:
+            return [row for row in csv.DictReader(file) if row.get("train/grad_norm")]
+
+    learned = run("learned")
+    assert learned and all(0.0 <= float(r["rollout/edge_density"]) <= 1.0 for r in learned)
+    assert all(float(r["train/scheduler_grad_norm"]) > 0 for r in learned)  # the schedulers learn
+    complete = run("complete", "policy_kwargs:{hidden_size: 16, comm_kwargs: {graph: complete}}")
+    assert all(float(r["rollout/edge_density"]) == 1.0 for r in complete)
+    assert not any(r.get("train/scheduler_grad_norm") for r in complete)  # no scheduler in use: nothing logged
