@@ -2,8 +2,9 @@
 
 A sampler suggests raw values (what Optuna stores and models); :func:`convert_params` maps them to the
 keyword arguments of ``BEPAL(...)``, so a trial's settings can be pasted into ``hyperparams/<algo>.yml``.
-The MAGIC-family presets also tune the graph-attention sizes. The belief weights are the paper's lambda (``aux_coef``), mu (``vector_coef``) and nu (``grid_coef``,
-only where the env has a grid target), all on log scales.
+The MAGIC-family presets also tune the graph-attention sizes. The belief weights are the paper's lambda
+(``aux_coef``), mu (``vector_coef``) and nu (``grid_coef``, only where the env has a grid target), all on
+log scales.
 """
 
 from __future__ import annotations

@@ -125,7 +125,9 @@ def profile_update(model: BEPAL, rows: int) -> str:
         model.train()
         seconds = time.perf_counter() - start
     table = prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=rows, max_name_column_width=44)
-    return f"one update ({model.n_steps * model.n_envs:,} env-steps, {model.n_epochs} epochs): {seconds:.2f} s profiled\n{table}"
+    return (
+        f"one update ({model.n_steps * model.n_envs:,} env-steps, {model.n_epochs} epochs): {seconds:.2f} s profiled\n{table}"
+    )
 
 
 def _training_worker(rank: int, workers: int, port: int, args: argparse.Namespace, env_id: str, queue: Any) -> None:
@@ -183,7 +185,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--teacher", action="store_true", help="the env's teacher acts and is imitated (warm-up)")
     parser.add_argument("--repeats", type=positive_int, default=1, help="interleaved measurements; medians are printed")
     parser.add_argument(
-        "--comm-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="communication block settings (graph:complete for MAGIC)"
+        "--comm-kwargs",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help="communication block settings (graph:complete for MAGIC)",
     )
     parser.add_argument(
         "--profile-update", type=int, default=0, metavar="ROWS", help="also print the ROWS costliest op kinds of one update"

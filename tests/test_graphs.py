@@ -42,7 +42,7 @@ def test_a_scheduler_that_only_lets_seers_talk_is_measured_as_such():
     draw = comm.adjacency
 
     def seers_only(hidden, senders, receivers, noise, living=None):
-        first, _ = draw(hidden, senders, receivers, noise, living)
+        draw(hidden, senders, receivers, noise, living)  # the scheduler still runs, its graph is replaced
         sees = th.as_tensor(env.game.entity_visibility()[:, :, -1])
         graph = (receivers.unsqueeze(-1) & (senders & sees).unsqueeze(1)).float()
         comm.last_adjacency = graph

@@ -188,7 +188,9 @@ def test_workers_with_neighbouring_seeds_do_not_draw_the_same_trials(tmp_path):
     storage = f"sqlite:///{tmp_path}/study.db"
     studies = [
         optuna.create_study(
-            study_name="s", storage=storage, load_if_exists=True,
+            study_name="s",
+            storage=storage,
+            load_if_exists=True,
             sampler=TrialSeededSampler(lambda seed: make_sampler("random", 5, seed), seed=seed),
         )
         for seed in (1, 2)

@@ -22,8 +22,16 @@ from bepal_zoo.common.type_aliases import TeamState
 
 B, N, H, OBS, ACTIONS = 3, 4, 16, 6, 5
 #: the MAGIC authors' Predator-Prey settings (train_pp_medium.sh), at a small hidden size
-AUTHORS = {"gat_hidden": 8, "gat_heads": 2, "gat_heads_out": 1, "encoder_heads": 3, "encoder_size": 8,
-           "second_graph": True, "self_loops": False, "gat_bias": True}
+AUTHORS = {
+    "gat_hidden": 8,
+    "gat_heads": 2,
+    "gat_heads_out": 1,
+    "encoder_heads": 3,
+    "encoder_size": 8,
+    "second_graph": True,
+    "self_loops": False,
+    "gat_bias": True,
+}
 
 
 def gat_layer(x, adj, proj, att_recv, att_send, bias, heads, self_loop_type, average, normalize):
@@ -70,31 +78,68 @@ def magic_step(policy, obs, hidden, cell, alive, noise):
     for game in range(obs.shape[0]):
         mask = alive[game].view(N, 1).float()
         encoded = policy.encoder(obs[game])
-        h, c = th._VF.lstm_cell(encoded, (hidden[game], cell[game]), policy.lstm.weight_ih, policy.lstm.weight_hh,
-                               policy.lstm.bias_ih, policy.lstm.bias_hh)
+        h, c = th._VF.lstm_cell(
+            encoded,
+            (hidden[game], cell[game]),
+            policy.lstm.weight_ih,
+            policy.lstm.weight_hh,
+            policy.lstm.bias_ih,
+            policy.lstm.bias_hh,
+        )
         comm = h * mask
         enc = comm_block.encoder
         complete = th.ones(N, N) * mask.expand(N, N) * mask.expand(N, N).T
-        encoded_state = gat_layer(comm, complete, enc.proj.weight, enc.att_recv, enc.att_send, enc.bias,
-                                  enc.n_heads, self_loop_type=1, average=True, normalize=False)
+        encoded_state = gat_layer(
+            comm,
+            complete,
+            enc.proj.weight,
+            enc.att_recv,
+            enc.att_send,
+            enc.bias,
+            enc.n_heads,
+            self_loop_type=1,
+            average=True,
+            normalize=False,
+        )
         adj1 = sub_scheduler(encoded_state, comm_block.scheduler, comm_block.edge, alive[game], noise[game, ..., :2])
         adj2 = sub_scheduler(encoded_state, comm_block.scheduler2, comm_block.edge2, alive[game], noise[game, ..., 2:])
         r1, r2 = comm_block.round1, comm_block.round2
-        comm = F.elu(gat_layer(comm, adj1, r1.proj.weight, r1.att_recv, r1.att_send, r1.bias, r1.n_heads,
-                               self_loop_type=2, average=False, normalize=True))
-        comm = gat_layer(comm, adj2, r2.proj.weight, r2.att_recv, r2.att_send, r2.bias, r2.n_heads,
-                         self_loop_type=2, average=True, normalize=True)
+        comm = F.elu(
+            gat_layer(
+                comm,
+                adj1,
+                r1.proj.weight,
+                r1.att_recv,
+                r1.att_send,
+                r1.bias,
+                r1.n_heads,
+                self_loop_type=2,
+                average=False,
+                normalize=True,
+            )
+        )
+        comm = gat_layer(
+            comm,
+            adj2,
+            r2.proj.weight,
+            r2.att_recv,
+            r2.att_send,
+            r2.bias,
+            r2.n_heads,
+            self_loop_type=2,
+            average=True,
+            normalize=True,
+        )
         comm = comm * mask
         features = th.cat([h, comm], dim=-1)
         results.append((policy.action_net(features), policy.value_net(features).squeeze(-1), h, c, comm))
-    return [th.stack(part) for part in zip(*results)]
+    return [th.stack(part) for part in zip(*results, strict=True)]
 
 
 def authors_policy(**overrides) -> CommActorCriticPolicy:
     th.manual_seed(0)
     kwargs = {"comm": "magic", "hidden_size": H, "comm_kwargs": {**AUTHORS, **overrides}}
-    policy = CommActorCriticPolicy(spaces.Box(-1, 1, (N, OBS)), spaces.MultiDiscrete([ACTIONS] * N), lambda _: 1e-3,
-                                   **kwargs)
+    policy = CommActorCriticPolicy(spaces.Box(-1, 1, (N, OBS)), spaces.MultiDiscrete([ACTIONS] * N), lambda _: 1e-3, **kwargs)
     for p in policy.parameters():  # the GAT biases start at zero: set every weight, so each one is checked
         p.data.normal_(0.0, 0.5, generator=th.Generator().manual_seed(p.numel()))
     return policy

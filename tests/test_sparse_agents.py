@@ -31,7 +31,11 @@ POLICIES = {
     "commnet": {"comm": "commnet"},
     "magic": {"comm": "magic", "comm_kwargs": {"gat_hidden": 8, "gat_heads": 2}},
     "magic-complete-graph": {"comm": "magic", "comm_kwargs": {"gat_hidden": 8, "gat_heads": 2, "graph": "complete"}},
-    "magic-messages-into-lstm": {"comm": "magic", "comm_kwargs": {"gat_hidden": 8, "gat_heads": 2}, "messages_into_lstm": True},
+    "magic-messages-into-lstm": {
+        "comm": "magic",
+        "comm_kwargs": {"gat_hidden": 8, "gat_heads": 2},
+        "messages_into_lstm": True,
+    },
 }
 
 

@@ -161,7 +161,7 @@ def test_benchmark_profiles_one_update_by_op_kind(capsys):
     benchmark([*argv, "--profile-update", "5"])
     out = capsys.readouterr().out
     assert re.search(r"one update \(160 env-steps, 2 epochs\): [\d.]+ s profiled", out)
-    table = out[out.index("Self CPU %"):]
+    table = out[out.index("Self CPU %") :]
     assert "aten::mm" in table or "aten::addmm" in table  # the linear layers' products
     rows = table.split("\n")[2:]  # after the header and its rule, up to the closing rule
     assert len(rows[: next(i for i, line in enumerate(rows) if line.startswith("---"))]) == 5

@@ -40,7 +40,9 @@ def test_graph_presets_also_tune_the_graph_attention_sizes():
     assert "gat_hidden" not in sample_params(study.ask(), "tarmac", "pp")
     assert "gat_hidden" not in sample_params(study.ask(), "bepal_graph", "pp", "belief")
     kwargs = convert_params({"hidden_size": 128, "gat_hidden": 16, "gat_heads": 8}, {"comm_kwargs": {"graph": "complete"}})
-    assert kwargs == {"policy_kwargs": {"hidden_size": 128, "comm_kwargs": {"graph": "complete", "gat_hidden": 16, "gat_heads": 8}}}
+    assert kwargs == {
+        "policy_kwargs": {"hidden_size": 128, "comm_kwargs": {"graph": "complete", "gat_hidden": 16, "gat_heads": 8}}
+    }
 
 
 def test_belief_search_space_tunes_lambda_mu_nu_alone_and_a_resumed_study_draws_anew(tmp_path):

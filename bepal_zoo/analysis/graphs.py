@@ -59,7 +59,9 @@ def graph_stats(model: BEPAL, env: Any, n_episodes: int) -> GraphStats:
     if not hasattr(env.game, "entity_visibility"):
         raise ValueError("graph statistics need a Predator-Prey env (who sees the prey)")
     if policy.observation_space.shape != env.observation_space.shape:
-        raise ValueError(f"the model observes {policy.observation_space.shape}, the env {env.observation_space.shape}: another env id")
+        raise ValueError(
+            f"the model observes {policy.observation_space.shape}, the env {env.observation_space.shape}: another env id"
+        )
     policy.set_training_mode(False)
     B, N = env.num_envs, policy.n_agents
     off_diagonal = ~np.eye(N, dtype=bool)
@@ -94,9 +96,9 @@ def graph_stats(model: BEPAL, env: Any, n_episodes: int) -> GraphStats:
         obs, _, dones, infos = env.step(out.actions.numpy())
         state, step_of_game = out.state, step_of_game + 1
         starts = np.repeat(dones[:, None], N, axis=1)
-        for game in np.flatnonzero(dones):
+        for ended in np.flatnonzero(dones):
             if len(scores) < n_episodes:
-                scores.append(float(infos[game]["episode"]["steps_to_capture"]))
+                scores.append(float(infos[ended]["episode"]["steps_to_capture"]))
         step_of_game[dones] = 0
     return GraphStats(
         steps_to_capture=float(np.mean(scores)),

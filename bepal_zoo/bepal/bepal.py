@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import warnings
 from collections import deque
+from collections.abc import Sequence
 from typing import Any, ClassVar, TypeVar, cast
 
 import numpy as np
@@ -57,7 +58,7 @@ def graph_edges(adjacency: th.Tensor, alive: np.ndarray) -> tuple[int, int]:
     return int((adjacency.cpu().numpy() > 0.5)[pairs].sum()), int(pairs.sum())
 
 
-def gradient_norm(parameters: list[th.Tensor]) -> th.Tensor:
+def gradient_norm(parameters: Sequence[th.Tensor]) -> th.Tensor:
     """The 2-norm of the gradients of ``parameters`` (those that have one) taken together."""
     grads = [p.grad for p in parameters if p.grad is not None]
     return th.linalg.vector_norm(th.stack([th.linalg.vector_norm(g) for g in grads])) if grads else th.zeros(())

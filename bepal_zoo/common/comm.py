@@ -291,7 +291,10 @@ class MAGICComm(nn.Module):
         )
         scheduler_in = encoder_size if encoder_heads else hidden_size
         self.scheduler, self.edge = _scheduler(scheduler_in)
-        self.scheduler2, self.edge2 = _scheduler(scheduler_in) if second_graph else (None, None)
+        self.scheduler2: nn.Sequential | None = None
+        self.edge2: nn.Linear | None = None
+        if second_graph:
+            self.scheduler2, self.edge2 = _scheduler(scheduler_in)
         self.round1 = GraphAttention(hidden_size, gat_hidden, gat_heads, concat=True, bias=gat_bias)
         self.round2 = GraphAttention(gat_hidden * gat_heads, hidden_size, gat_heads_out, concat=False, bias=gat_bias)
         self.self_loops, self.graph = self_loops, graph
@@ -313,9 +316,7 @@ class MAGICComm(nn.Module):
         uniform = th.rand(self.noise_shape(n_envs, n_agents), device=device).clamp(1e-10, 1.0 - 1e-10)
         return -th.log(-th.log(uniform))
 
-    def edge_logits(
-        self, x: th.Tensor, mask: th.Tensor, living: th.Tensor | None = None, second: bool = False
-    ) -> th.Tensor:
+    def edge_logits(self, x: th.Tensor, mask: th.Tensor, living: th.Tensor | None = None, second: bool = False) -> th.Tensor:
         """``(B, N, N, 2)`` edge logits of every (receiver, sender) pair from ``[x_i ; x_j]`` (the second
         sub-scheduler's with ``second``); with ``living``, of the pairs in ``mask`` only (the others are masked
         out of the graph, and are left 0).
