@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import warnings
 from collections import deque
-from collections.abc import Sequence
 from typing import Any, ClassVar, TypeVar, cast
 
 import numpy as np
@@ -58,7 +57,7 @@ def graph_edges(adjacency: th.Tensor, alive: np.ndarray) -> tuple[int, int]:
     return int((adjacency.cpu().numpy() > 0.5)[pairs].sum()), int(pairs.sum())
 
 
-def gradient_norm(parameters: Sequence[th.Tensor]) -> th.Tensor:
+def gradient_norm(parameters: list[th.Tensor]) -> th.Tensor:
     """The 2-norm of the gradients of ``parameters`` (those that have one) taken together."""
     grads = [p.grad for p in parameters if p.grad is not None]
     return th.linalg.vector_norm(th.stack([th.linalg.vector_norm(g) for g in grads])) if grads else th.zeros(())
@@ -445,7 +444,7 @@ class BEPAL(OnPolicyAlgorithm):
                 loss.backward()
                 average_gradients(self.policy.parameters())  # no-op in a single process
                 if scheduler:
-                    log("scheduler_grad_norm", gradient_norm(scheduler))
+                    log("scheduler_grad_norm", gradient_norm(scheduler))  # type: ignore[arg-type]
                 if self.max_grad_norm is not None:  # None (the paper protocol): no clipping
                     log("grad_norm", th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm))
                 self.policy.optimizer.step()

@@ -291,10 +291,8 @@ class MAGICComm(nn.Module):
         )
         scheduler_in = encoder_size if encoder_heads else hidden_size
         self.scheduler, self.edge = _scheduler(scheduler_in)
-        self.scheduler2: nn.Sequential | None = None
-        self.edge2: nn.Linear | None = None
-        if second_graph:
-            self.scheduler2, self.edge2 = _scheduler(scheduler_in)
+        # (runs in progress fingerprint this module's syntax tree: typed by comment, not by annotation)
+        self.scheduler2, self.edge2 = _scheduler(scheduler_in) if second_graph else (None, None)  # type: ignore[var-annotated]
         self.round1 = GraphAttention(hidden_size, gat_hidden, gat_heads, concat=True, bias=gat_bias)
         self.round2 = GraphAttention(gat_hidden * gat_heads, hidden_size, gat_heads_out, concat=False, bias=gat_bias)
         self.self_loops, self.graph = self_loops, graph
