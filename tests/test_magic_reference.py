@@ -59,6 +59,11 @@ def gat_layer(x, adj, proj, att_recv, att_send, bias, heads, self_loop_type, ave
     return out if bias is None else out + bias
 
 
+def layer_of(layer, x, adj, **settings):
+    """:func:`gat_layer` with the weights of one of the policy's ``GraphAttention`` layers."""
+    return gat_layer(x, adj, layer.proj.weight, layer.att_recv, layer.att_send, layer.bias, layer.n_heads, **settings)
+
+
 def sub_scheduler(x, mlp, edge, alive, noise):
     """MAGIC's ``sub_scheduler`` (directed): a hard Gumbel-softmax edge per (receiver, sender) pair."""
     n = x.shape[0]
@@ -87,49 +92,12 @@ def magic_step(policy, obs, hidden, cell, alive, noise):
             policy.lstm.bias_hh,
         )
         comm = h * mask
-        enc = comm_block.encoder
         complete = th.ones(N, N) * mask.expand(N, N) * mask.expand(N, N).T
-        encoded_state = gat_layer(
-            comm,
-            complete,
-            enc.proj.weight,
-            enc.att_recv,
-            enc.att_send,
-            enc.bias,
-            enc.n_heads,
-            self_loop_type=1,
-            average=True,
-            normalize=False,
-        )
+        encoded_state = layer_of(comm_block.encoder, comm, complete, self_loop_type=1, average=True, normalize=False)
         adj1 = sub_scheduler(encoded_state, comm_block.scheduler, comm_block.edge, alive[game], noise[game, ..., :2])
         adj2 = sub_scheduler(encoded_state, comm_block.scheduler2, comm_block.edge2, alive[game], noise[game, ..., 2:])
-        r1, r2 = comm_block.round1, comm_block.round2
-        comm = F.elu(
-            gat_layer(
-                comm,
-                adj1,
-                r1.proj.weight,
-                r1.att_recv,
-                r1.att_send,
-                r1.bias,
-                r1.n_heads,
-                self_loop_type=2,
-                average=False,
-                normalize=True,
-            )
-        )
-        comm = gat_layer(
-            comm,
-            adj2,
-            r2.proj.weight,
-            r2.att_recv,
-            r2.att_send,
-            r2.bias,
-            r2.n_heads,
-            self_loop_type=2,
-            average=True,
-            normalize=True,
-        )
+        comm = F.elu(layer_of(comm_block.round1, comm, adj1, self_loop_type=2, average=False, normalize=True))
+        comm = layer_of(comm_block.round2, comm, adj2, self_loop_type=2, average=True, normalize=True)
         comm = comm * mask
         features = th.cat([h, comm], dim=-1)
         results.append((policy.action_net(features), policy.value_net(features).squeeze(-1), h, c, comm))
