@@ -64,7 +64,7 @@ class DecodedEpisode:
 def belief_features(policy: CommActorCriticPolicy, out: StepOutput, alive: th.Tensor) -> th.Tensor:
     """The features ``(B, N, F)`` that ``policy.act`` computed its heads from (what the decoders read)."""
     hidden = out.state.hidden
-    if policy.comm_type != "magic" or policy.messages_into_lstm:
+    if not policy.heads_read_messages:
         return hidden
     assert policy.comm is not None and out.noise is not None
     return th.cat([hidden, policy.comm(hidden, alive, alive, out.noise)], dim=-1)

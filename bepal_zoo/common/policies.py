@@ -92,7 +92,6 @@ class CommActorCriticPolicy(BasePolicy):
         if messages_into_lstm and comm != "magic":
             raise ValueError(f"messages_into_lstm is an option of comm='magic' only, got comm={comm!r}")
         self.messages_into_lstm = messages_into_lstm
-        #: the messages enter the LSTM input (TarMAC, IC3Net, CommNet, and MAGIC with messages_into_lstm)
         #: the heads read ``[h ; m]``: MAGIC's own order
         self.heads_read_messages = comm == "magic" and not messages_into_lstm
         self.vector_shape = tuple(vector_decoder) if vector_decoder else None
