@@ -5,6 +5,8 @@ python -m bepal_zoo.campaign campaigns/pp.yml --status          # the status tab
                                                                 # campaign: its runs show as running)
 python -m bepal_zoo.campaign campaigns/pp.yml --pack            # copy what a fresh machine needs into the plan's pack folder
 python -m bepal_zoo.campaign campaigns/pp.yml --only bepal 'magic/pp_*' --jobs 2   # a part of the plan
+python -m bepal_zoo.campaign campaigns/pp.yml --ray auto        # every run as a task of a Ray cluster
+                                                                # (bepal_zoo.ray_campaign; local: a new one here)
 
 A plan (YAML) names the campaign, its run folder root and the runs::
 
@@ -233,10 +235,13 @@ def job_progress(job: Job) -> dict[str, Any]:
 
 
 def trainer_elsewhere(job: Job) -> int | None:
-    """The pid of the process that ``job``'s status names, where it is alive and training this run folder
-    (another campaign, or a train command typed by hand), else None: ``--status`` shows the run as running,
-    a campaign does not start it again. Linux (/proc) only."""
+    """The pid that ``job``'s status names where a process trains this run folder now (another campaign, a
+    campaign's Ray task on another node, or a train command typed by hand), else None: ``--status`` shows the
+    run as running, a campaign does not start it again. The run folder's lock tells (across the nodes of a
+    shared filesystem too); on this machine a live process whose command line trains the folder does as well."""
     pid = run_folder.read_status(job.folder).get("pid")
+    if run_folder.is_locked(job.folder):
+        return int(pid) if isinstance(pid, int) else 0
     try:
         with open(f"/proc/{int(pid)}/cmdline", "rb") as file:  # type: ignore[arg-type]
             argv = file.read().decode(errors="replace").split("\0")
@@ -311,6 +316,24 @@ def _tail(path: str, n: int = 5) -> str:
 TABLE_EVERY_S = 30.0
 
 
+def report_end(job: Job, returncode: int, states: dict[str, str]) -> None:
+    """Record and print how ``job``'s train command ended: finished, failed (with its log's tail), or left to the
+    process that holds its lock (another driver: the run is not this one's to report)."""
+    if returncode == 0 and job_progress(job)["finished"]:
+        states[job.name] = "finished"
+        print(f"{job.name}: finished", flush=True)
+    elif returncode == run_folder.LOCKED_EXIT:
+        states.pop(job.name, None)  # the table shows it as the lock's holder leaves it
+        print(f"{job.name}: trained by another driver, left to it", flush=True)
+    else:
+        states[job.name] = "failed"
+        print(
+            f"{job.name}: failed (exit {returncode}), {job.folder}/train.log ends:\n"
+            f"{_tail(os.path.join(job.folder, 'train.log'))}",
+            flush=True,
+        )
+
+
 def run_campaign(
     plan: Plan, n_jobs: int = 2, poll_s: float = 2.0, report_every_s: float = 300.0, only: list[Job] | None = None
 ) -> dict[str, str]:
@@ -355,16 +378,7 @@ def run_campaign(
                     continue
                 del running[name]
                 changed = True
-                if process.returncode == 0 and job_progress(job)["finished"]:
-                    states[name] = "finished"
-                    print(f"{name}: finished", flush=True)
-                else:
-                    states[name] = "failed"
-                    print(
-                        f"{name}: failed (exit {process.returncode}), {job.folder}/train.log ends:\n"
-                        f"{_tail(os.path.join(job.folder, 'train.log'))}",
-                        flush=True,
-                    )
+                report_end(job, process.returncode, states)
             report = time.time() - last_report >= report_every_s or not (pending or running)
             if changed or report or time.time() - last_table >= TABLE_EVERY_S:  # reading every run's files costs I/O
                 table, last_table = write_status_table(plan, states), time.time()
@@ -470,6 +484,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--log-folder", default=None, help="root of the run folders (default: the plan's)")
     parser.add_argument("--report-every", type=float, default=300.0, help="seconds between printed status tables")
     parser.add_argument(
+        "--ray",
+        default=None,
+        metavar="ADDRESS",
+        help="train every run as a task of a Ray cluster instead (auto: the running cluster, local: one started in "
+        "this process, or HOST:PORT); --jobs is then the cluster's CPUs",
+    )
+    parser.add_argument(
         "--only",
         nargs="+",
         default=None,
@@ -500,6 +521,11 @@ def main(argv: list[str] | None = None) -> int:
         elif args.dry_run:
             for job in plan.jobs:  # copy-pasteable: quoted where a value holds spaces (flow-style hyperparams)
                 print(shlex.join(["python", *job.command()[1:]]))
+        elif args.ray:
+            from bepal_zoo.ray_campaign import run_campaign_on_ray  # ray is an optional extra
+
+            states = run_campaign_on_ray(full, args.ray, report_every_s=args.report_every, only=plan.jobs)
+            return 1 if "failed" in states.values() else 0
         else:
             states = run_campaign(full, args.jobs, report_every_s=args.report_every, only=plan.jobs)
             return 1 if "failed" in states.values() else 0

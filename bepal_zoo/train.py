@@ -146,7 +146,8 @@ def train(argv: list[str] | None = None) -> str:
         if manager.is_finished():
             print(f"Run {args.run_folder} is finished ({manager.n_timesteps} env-steps); nothing to train")
             return manager.save_path
-        with run_folder.run_lock(args.run_folder) if args.run_folder else contextlib.nullcontext():
+        # (a campaign's status probe may hold the lock for a moment: wait that long)
+        with run_folder.run_lock(args.run_folder, wait_s=2.0) if args.run_folder else contextlib.nullcontext():
             with settings_errors():
                 model = manager.setup_experiment()
                 callbacks = manager.callbacks()
@@ -165,6 +166,9 @@ def main() -> None:
     except SettingsError as error:
         print(f"bepal_zoo.train: error: {error}", file=sys.stderr)
         sys.exit(2)
+    except run_folder.RunLocked as error:  # another process trains this run folder: nothing to do here
+        print(f"bepal_zoo.train: {error}", file=sys.stderr)
+        sys.exit(run_folder.LOCKED_EXIT)
 
 
 if __name__ == "__main__":

@@ -227,3 +227,24 @@ def test_a_campaign_of_some_runs_keeps_every_run_in_its_status_table(tmp_path):
     assert campaign.main([plan_path, "--only", "bepal-x", "--report-every", "0"]) == 0
     table = (tmp_path / "runs" / "status.md").read_text()
     assert "| bepal-x/pp_1 | finished |" in table and "| tarmac/pp_1 | waiting | 0 |" in table
+
+
+def test_a_run_whose_lock_another_process_holds_is_left_to_it_never_failed(tmp_path, capsys):
+    """The lock is what tells, on any node: ``--status`` shows the run as running, a driver skips it, and a
+    train command that finds it taken exits with LOCKED_EXIT, which a driver reports as trained elsewhere."""
+    plan_path = write_plan(tmp_path, [{"algo": "tarmac", "env": "pp", "seeds": [1]}], n_timesteps=640)
+    plan = campaign.read_plan(plan_path)
+    (job,) = plan.jobs
+    with run_folder.run_lock(job.folder):  # as a trainer on another node holds it
+        assert run_folder.is_locked(job.folder)
+        assert f"| {job.name} | running |" in campaign.status_table(plan, {})
+        assert campaign.run_campaign(plan, poll_s=0.01) == {}
+        trained = subprocess.run(job.command(), capture_output=True, text=True, timeout=300)
+        assert trained.returncode == run_folder.LOCKED_EXIT, trained.stderr
+        expected = f"bepal_zoo.train: Run {job.folder} is being trained by another process"
+        assert trained.stderr.strip().splitlines() == [expected]
+        states: dict[str, str] = {}
+        campaign.report_end(job, trained.returncode, states)
+        assert states == {} and "trained by another driver" in capsys.readouterr().out
+    assert not run_folder.is_locked(job.folder)
+    assert f"| {job.name} | waiting |" in campaign.status_table(plan, {})

@@ -2,6 +2,7 @@
 
 import csv
 import os
+import socket
 
 import numpy as np
 import pytest
@@ -161,5 +162,6 @@ def test_status_is_rewritten_at_most_every_few_seconds_between_checkpoints(tmp_p
         "fps": round(1920 / (2.0 + callbacks.STATUS_EVERY_S), 1),
         "updated": None,
         "pid": os.getpid(),
+        "host": socket.gethostname(),
         "finished": True,
     }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import socket
 import time
 from typing import Any, cast
 
@@ -190,5 +191,6 @@ class RunCheckpointCallback(BaseCallback):
             fps=round(fps, 1),
             updated=time.time(),
             pid=os.getpid(),
+            host=socket.gethostname(),  # a campaign's runs may train on several machines
             finished=finished,
         )

@@ -24,6 +24,7 @@ import json
 import os
 import re
 import tempfile
+import time
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -247,13 +248,45 @@ def save_code_fingerprint(folder: str, code: dict[str, str]) -> None:
         yaml.safe_dump(code, file)
 
 
+#: the exit status of ``bepal_zoo.train`` when another process holds the run folder's lock (EX_TEMPFAIL):
+#: a campaign then reports the run as trained elsewhere, not as failed
+LOCKED_EXIT = 75
+
+
+class RunLocked(RuntimeError):
+    """Another process (on this machine, or on another node of a shared filesystem) trains the run."""
+
+
 @contextlib.contextmanager
-def run_lock(folder: str) -> Iterator[None]:
-    """Hold ``folder``'s lock while training: a second process on the same run fails at once."""
+def run_lock(folder: str, wait_s: float = 0.0) -> Iterator[None]:
+    """Hold ``folder``'s lock while training: a second process on the same run fails (after ``wait_s``, the time
+    a status probe (:func:`is_locked`) or a trainer that is just ending may hold it). ``flock`` is honoured
+    across the nodes of an NFS mount (Linux emulates it with NFS byte-range locks)."""
     os.makedirs(folder, exist_ok=True)
     with open(os.path.join(folder, LOCK_FILE), "w") as file:
-        try:
-            fcntl.flock(file, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise RuntimeError(f"Run {folder} is being trained by another process") from None
+        deadline = time.monotonic() + wait_s
+        while True:
+            try:
+                fcntl.flock(file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    raise RunLocked(f"Run {folder} is being trained by another process") from None
+                time.sleep(0.05)
         yield
+
+
+def is_locked(folder: str) -> bool:
+    """Whether a process holds ``folder``'s lock now (a trainer, here or on another node); probes it without
+    creating anything."""
+    try:
+        fd = os.open(os.path.join(folder, LOCK_FILE), os.O_RDONLY)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)  # closing the descriptor releases a probe's lock
+    return False
