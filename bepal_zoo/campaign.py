@@ -449,8 +449,11 @@ def pack(plan: Plan) -> list[str]:
         shutil.copytree(os.path.join(job.folder, job.env), os.path.join(target, job.env), dirs_exist_ok=True)
         if job_progress(job)["finished"]:  # a finished run ships its final model, compact
             run_folder.compact_model(os.path.join(job.folder, f"{job.env}.zip"), os.path.join(target, f"{job.env}.zip"))
-        else:
+        else:  # with the best model as of that checkpoint, which a resume puts back (compact: it is not trained on)
             shutil.copy2(latest[1], target)
+            best = run_folder.best_snapshot(latest[1])
+            if os.path.isfile(best):
+                run_folder.compact_model(best, os.path.join(target, os.path.basename(best)))
         packed.append(job.name)
     return packed
 

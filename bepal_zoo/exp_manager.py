@@ -120,7 +120,22 @@ class ExperimentManager:
             return None
         config_path = os.path.join(self.params_path, "config.yml")
         run_folder.check_unchanged(self.save_path, config_path, self.saved_config, run_folder.code_fingerprint())
-        return run_folder.latest_checkpoint(self.save_path)
+        checkpoint, damaged = run_folder.readable_checkpoint(self.save_path)
+        if damaged and checkpoint is None:
+            raise ValueError(
+                f"Run {self.save_path}: every checkpoint is damaged ({', '.join(damaged)}, renamed *.damaged); "
+                "restore one (e.g. from the plan's pack folder) or train the run afresh in a new folder"
+            )
+        if damaged and checkpoint is not None:
+            print(f"Run {self.save_path}: {', '.join(damaged)} damaged (renamed *.damaged); continuing from {checkpoint[1]}")
+        evaluations = os.path.join(self.save_path, "evaluations.npz")
+        if checkpoint and self.args.eval_freq > 0 and checkpoint[0] >= self.args.eval_freq and not os.path.isfile(evaluations):
+            raise ValueError(
+                f"Run {self.save_path} has a checkpoint at {checkpoint[0]:,} env-steps but no evaluations.npz: its curve "
+                "would start again from the checkpoint; restore the file (e.g. from the plan's pack folder) or train "
+                "the run afresh in a new folder"
+            )
+        return checkpoint
 
     @property
     def params_path(self) -> str:
@@ -170,9 +185,12 @@ class ExperimentManager:
                     f"--trained-agent {load_path} holds a {type(model.policy).__name__} ({', '.join(presets)}), "
                     f"not the {self.zoo['policy']} of --algo {self.algo}"
                 )
-            if checkpoint:  # continue the run's step count, curve and log from the checkpoint
+            if checkpoint:  # continue the run's step count, curve, log and best model from the checkpoint
                 self.resumed_from = int(model.num_timesteps)
                 run_folder.truncate_progress(os.path.join(self.save_path, "progress.csv"), self.resumed_from)
+                rolled_back = run_folder.roll_back_best(self.save_path, checkpoint[1])
+                if rolled_back:
+                    print(f"Run {self.save_path}: {rolled_back}")
             if self.worker_seed is not None:  # seed torch, numpy and the games as a fresh run does
                 # (a resumed segment draws streams of its own, the same for every resume from this checkpoint)
                 model.set_random_seed(self.worker_seed + (self.resumed_from or 0))
@@ -252,8 +270,10 @@ class ExperimentManager:
     def learn(self, model: BEPAL, callbacks: list[BaseCallback] | None = None) -> None:
         """Train to ``n_timesteps`` (a resumed run: the steps still missing), then save the final model.
 
-        Stopped with Ctrl-C, a ``--run-folder`` run saves a checkpoint to continue from; other runs save
-        their model as final, as rl-baselines3-zoo does. A run that fails saves nothing final.
+        Interrupted (Ctrl-C, or SIGTERM: :func:`bepal_zoo.train.main` turns it into :class:`Interrupted`), a run
+        that checkpoints (``--run-folder``, ``--save-freq``) saves a checkpoint and stays unfinished; another
+        saves its model under the final name, as rl-baselines3-zoo does. Either says so in one line and ends
+        with the signal's exit status. A run that fails saves nothing final.
         """
         resumed = self.resumed_from is not None
         callbacks = self.callbacks() if callbacks is None else callbacks
@@ -265,11 +285,18 @@ class ExperimentManager:
                 progress_bar=self.args.progress and self.is_main,
                 reset_num_timesteps=not (self.args.trained_agent or resumed),
             )
-        except KeyboardInterrupt:
-            if self.is_main and self.checkpoint_callback is not None and self.run_dir:
-                path = self.checkpoint_callback.save_checkpoint()
-                print(f"Interrupted: checkpoint {path}; the same command continues the run", file=sys.stderr)
-                return
+        except KeyboardInterrupt as interrupt:
+            status = interrupt.exit_status if isinstance(interrupt, Interrupted) else 130
+            if self.is_main:
+                where = f"at {model.num_timesteps:,} of {self.n_timesteps:,} env-steps"
+                if self.checkpoint_callback is not None:
+                    path = self.checkpoint_callback.save_checkpoint()  # status.json: unfinished
+                    then = "the same command continues the run" if self.run_dir else f"continue it with -i {path}"
+                    print(f"Interrupted {where}: checkpoint {path}; {then}", file=sys.stderr)
+                else:
+                    path = run_folder.atomic_save_model(model, os.path.join(self.save_path, self.env_id))
+                    print(f"Interrupted {where}: the unfinished model is saved to {path}", file=sys.stderr)
+            raise SystemExit(status) from None
         if self.is_main:
             run_folder.atomic_save_model(model, os.path.join(self.save_path, self.env_id))
             if self.checkpoint_callback is not None:
@@ -277,3 +304,11 @@ class ExperimentManager:
                     self.checkpoint_callback.save_checkpoint()
                 self.checkpoint_callback.write_status(finished=True)
             print(f"Saving to {self.save_path}", file=sys.stderr if not self.args.verbose else sys.stdout)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A stop asked by a signal (SIGTERM from a scheduler, docker or systemd), handled as Ctrl-C is."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.exit_status = 128 + signum

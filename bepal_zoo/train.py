@@ -14,12 +14,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import signal
 import sys
 from collections.abc import Iterator
 
 from bepal_envs import list_envs
 from bepal_zoo.common import distributed, run_folder
-from bepal_zoo.exp_manager import ExperimentManager
+from bepal_zoo.exp_manager import ExperimentManager, Interrupted
 from bepal_zoo.hyperparams_opt import SEARCH_SPACES
 from bepal_zoo.tuning import PRUNERS, SAMPLERS, Tuner
 from bepal_zoo.utils import (
@@ -161,6 +162,11 @@ def train(argv: list[str] | None = None) -> str:
 
 def main() -> None:
     """The command: a settings error is one ``error:`` line and exit status 2, as argparse's own errors."""
+
+    def interrupt(signum: int, _frame: object) -> None:  # SIGTERM: checkpoint and stop, as Ctrl-C does
+        raise Interrupted(signum)
+
+    signal.signal(signal.SIGTERM, interrupt)
     try:
         train()
     except SettingsError as error:

@@ -62,12 +62,14 @@ def two_node_cluster():
     common = ["--num-cpus", "1", "--object-store-memory", "80000000", "--disable-usage-stats"]
     ray_cli = [sys.executable, "-m", "ray.scripts.scripts"]
     try:
-        subprocess.run(
+        started = subprocess.run(
             [*ray_cli, "start", "--head", "--port", str(port), "--include-dashboard", "false", "--temp-dir", head, *common],
             env=env,
-            check=True,
             capture_output=True,
+            text=True,
         )
+        if started.returncode != 0:  # the machine cannot run Ray at all (no shared memory, say): say why
+            pytest.skip(f"ray start --head failed on this machine: {started.stdout[-300:]}{started.stderr[-300:]}")
         subprocess.run(
             [*ray_cli, "start", "--address", f"127.0.0.1:{port}", "--temp-dir", worker, *common],
             env=env,

@@ -12,7 +12,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import evaluate_team_policy
-from bepal_zoo.common.run_folder import atomic_save_model, atomic_savez, write_status
+from bepal_zoo.common.run_folder import atomic_save_model, atomic_savez, snapshot_best, write_status
 
 # status.json is rewritten (with an fsync) at most this often between checkpoints: a paper-protocol run ends a
 # rollout every ~0.1 s, and writing at each took ~2 % of its training time
@@ -171,6 +171,7 @@ class RunCheckpointCallback(BaseCallback):
     def save_checkpoint(self) -> str:
         path = os.path.join(self.save_path, f"rl_model_{self.num_timesteps}_steps.zip")
         atomic_save_model(self.model, path)
+        snapshot_best(self.save_path, path)  # a resume from here puts this best model back
         self.write_status()
         if self.verbose >= 1:
             print(f"Saving model checkpoint to {path}")

@@ -126,6 +126,73 @@ def latest_checkpoint(folder: str) -> tuple[int, str] | None:
     return found[-1] if found else None
 
 
+BEST_MODEL = "best_model.zip"
+
+
+def best_snapshot(checkpoint: str) -> str:
+    """Where the best model as of ``checkpoint`` (``rl_model_<steps>_steps.zip``) is kept beside it."""
+    return checkpoint.removesuffix(".zip") + ".best.zip"
+
+
+def snapshot_best(folder: str, checkpoint: str) -> None:
+    """Keep the folder's ``best_model.zip`` as it is at ``checkpoint``, so a resume from that checkpoint can
+    put it back (a hard link: no copy until the best model is replaced; a copy where links are not allowed)."""
+    best = os.path.join(folder, BEST_MODEL)
+    if not os.path.isfile(best):
+        return
+    target = best_snapshot(checkpoint)
+    with contextlib.suppress(FileNotFoundError):
+        os.remove(target)
+    try:
+        os.link(best, target)
+    except OSError:
+        with open(best, "rb") as source, atomic_open(target) as file:
+            file.write(source.read())
+
+
+def roll_back_best(folder: str, checkpoint: str) -> str | None:
+    """Put back the best model as it was at ``checkpoint`` (the evaluations are cut back to it, so a best model
+    saved after it would be one whose score the run no longer records); returns what was done, if anything."""
+    best, snapshot = os.path.join(folder, BEST_MODEL), best_snapshot(checkpoint)
+    if os.path.isfile(snapshot):
+        with open(snapshot, "rb") as source, atomic_open(best) as file:
+            file.write(source.read())
+        return None
+    if os.path.isfile(best) and model_timesteps(best) > checkpoint_steps(checkpoint):
+        os.remove(best)  # saved after the checkpoint, with nothing of the checkpoint's time to put back
+        return f"{BEST_MODEL} was saved after the checkpoint the run continues from: removed"
+    return None
+
+
+def checkpoint_steps(checkpoint: str) -> int:
+    match = CHECKPOINT_PATTERN.fullmatch(os.path.basename(checkpoint))
+    if match is None:
+        raise ValueError(f"{checkpoint} is not a checkpoint (rl_model_<steps>_steps.zip)")
+    return int(match.group(1))
+
+
+def model_timesteps(path: str) -> int:
+    """The env-steps a saved model had trained (its ``num_timesteps``), read without loading it."""
+    with zipfile.ZipFile(path) as archive:
+        return int(json.loads(archive.read("data")).get("num_timesteps", 0))
+
+
+def readable_checkpoint(folder: str) -> tuple[tuple[int, str] | None, list[str]]:
+    """The newest checkpoint of ``folder`` that is a whole zip file, and the damaged newer ones (renamed
+    ``*.damaged`` so they are not tried again; a copy cut short by a full disk or a lost node, say)."""
+    damaged: list[str] = []
+    for steps, path in reversed(checkpoints(folder)):
+        try:
+            with zipfile.ZipFile(path) as archive:
+                if archive.testzip() is None and "data" in archive.namelist():
+                    return (steps, path), damaged
+        except (zipfile.BadZipFile, OSError, EOFError):
+            pass
+        os.replace(path, path + ".damaged")
+        damaged.append(os.path.basename(path))
+    return None, damaged
+
+
 def load_evaluations(folder: str, until: int | None = None) -> dict[str, list[Any]]:
     """``evaluations.npz`` of ``folder`` as :class:`TeamEvalCallback` history lists, cut to steps <= ``until``."""
     path = os.path.join(folder, "evaluations.npz")
