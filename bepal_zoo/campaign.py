@@ -221,6 +221,9 @@ def job_progress(job: Job) -> dict[str, Any]:
     latest = run_folder.latest_checkpoint(job.folder)
     steps = int(status.get("timesteps", latest[0] if latest else 0))
     target = int(status.get("n_timesteps") or job.n_timesteps or 0)
+    finished = status.get("finished") is True and steps >= (job.n_timesteps or 0)
+    if not finished and steps and trainer_elsewhere(job) is None:  # stopped: a resume starts from its checkpoint
+        steps = latest[0] if latest else 0
     fps = float(status.get("fps", 0.0))
     eta = (target - steps) / fps if fps > 0 and target > steps else None
     return {
@@ -230,7 +233,7 @@ def job_progress(job: Job) -> dict[str, Any]:
         "score": score,
         "metric": metric,
         "eta_s": eta,
-        "finished": bool(status.get("finished")) and steps >= (job.n_timesteps or 0),
+        "finished": finished,
     }
 
 

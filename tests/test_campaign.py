@@ -200,8 +200,8 @@ def test_status_shows_a_run_another_process_trains_as_running(tmp_path, capsys):
     finally:
         trainer.kill()
         trainer.wait()
-    assert campaign.trainer_elsewhere(job) is None  # the pid is gone: started, to be continued
-    assert f"| {job.name} | started | 640 |" in campaign.status_table(plan, {})
+    assert campaign.trainer_elsewhere(job) is None  # the pid is gone, and with it the steps since no checkpoint
+    assert f"| {job.name} | waiting | 0 |" in campaign.status_table(plan, {})
     run_folder.write_status(job.folder, timesteps=640, pid=os.getpid(), finished=False)  # a live pid, another command
     assert campaign.trainer_elsewhere(job) is None
     # a relative --run-folder=... given in the trainer's own working directory names the same run
@@ -248,3 +248,17 @@ def test_a_run_whose_lock_another_process_holds_is_left_to_it_never_failed(tmp_p
         assert states == {} and "trained by another driver" in capsys.readouterr().out
     assert not run_folder.is_locked(job.folder)
     assert f"| {job.name} | waiting |" in campaign.status_table(plan, {})
+
+
+def test_a_stopped_run_shows_the_steps_its_resume_starts_from(tmp_path):
+    """After a kill the status file may be ahead of the last checkpoint: the table shows the checkpoint's steps;
+    a status that says ``finished`` in anything but ``true`` is not finished."""
+    plan_path = write_plan(tmp_path, [{"algo": "tarmac", "env": "pp", "seeds": [1]}], n_timesteps=3200)
+    plan = campaign.read_plan(plan_path)
+    (job,) = plan.jobs
+    os.makedirs(job.folder)
+    open(os.path.join(job.folder, "rl_model_960_steps.zip"), "wb").close()
+    run_folder.write_status(job.folder, timesteps=1500, n_timesteps=3200, fps=10.0, pid=None, finished=False)
+    assert f"| {job.name} | started | 960 | 3,200 |" in campaign.status_table(plan, {})
+    run_folder.write_status(job.folder, timesteps=3200, n_timesteps=3200, fps=10.0, pid=None, finished="no")
+    assert not campaign.job_progress(job)["finished"]
