@@ -40,7 +40,7 @@ from bepal_zoo.common import distributed
 from bepal_zoo.common import run_folder
 from bepal_zoo.common.callbacks import CurriculumCallback, RunCheckpointCallback, TeamEvalCallback
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import ALGOS, read_hyperparams, reserve_run_folder, split_hyperparams
+from bepal_zoo.utils import ALGOS, check_device, read_hyperparams, reserve_run_folder, split_hyperparams
 
 
 class ExperimentManager:
@@ -67,6 +67,8 @@ class ExperimentManager:
         self.zoo, self.model_kwargs = split_hyperparams(self.algo, hyperparams, self.env_id)
         if getattr(args, "device", None):
             self.model_kwargs["device"] = args.device
+        if isinstance(self.model_kwargs.get("device"), str):  # a YAML's device too
+            check_device(self.model_kwargs["device"])
         self.n_envs = args.n_envs or int(self.zoo.get("n_envs", 64))  # games of all workers together
         self.worker_n_envs = distributed.split_over_workers(self.n_envs, "n_envs")
         self.is_main = distributed.is_main_process()

@@ -337,13 +337,30 @@ def positive_int(value: str) -> int:
 
 
 def torch_device(value: str) -> str:
-    """An argparse type: a device torch knows (``cpu``, ``cuda``, ``cuda:1``, ...) or ``auto``."""
-    if value != "auto":
-        try:
-            th.device(value)
-        except RuntimeError as error:
-            raise argparse.ArgumentTypeError(str(error).split("\n")[0]) from None
+    """An argparse type: a device torch knows (``cpu``, ``cuda``, ``cuda:1``, ...) or ``auto``, that this
+    machine has (SB3 would quietly fall back to the CPU for a CUDA device it cannot find)."""
+    try:
+        check_device(value)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
     return value
+
+
+def check_device(value: str) -> None:
+    """Raise a one-line ``ValueError`` unless ``value`` is ``auto`` or a device of this machine."""
+    if value == "auto":
+        return
+    try:
+        device = th.device(value)
+    except RuntimeError as error:
+        raise ValueError(str(error).split("\n")[0]) from None
+    if device.type == "cuda" and not th.cuda.is_available():
+        build = "a CPU-only build" if th.version.cuda is None else f"CUDA {th.version.cuda}, no GPU found"
+        raise ValueError(
+            f"device {value!r}: this machine has no CUDA device (torch {th.__version__}, {build}); use cpu or auto"
+        )
+    if device.type == "cuda" and device.index is not None and device.index >= th.cuda.device_count():
+        raise ValueError(f"device {value!r}: this machine has {th.cuda.device_count()} CUDA devices")
 
 
 def label_pair(text: str) -> tuple[str, str]:

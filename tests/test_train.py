@@ -1,5 +1,7 @@
 import os
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -369,3 +371,21 @@ def test_eval_env_kwargs_reach_the_evaluation_env_only():
     manager = ExperimentManager(args, argv)
     assert manager.create_envs(2, eval_env=True).game.config.moving_prey
     assert not manager.create_envs(2).game.config.moving_prey
+
+
+def test_a_run_shorter_than_its_evaluation_interval_is_evaluated_at_its_end(tmp_path):
+    folder = train(
+        ["--algo", "tarmac", "--env", "pp", "--seed", "1", "-n", "640", "--eval-freq", "25000", "--eval-episodes", "4",
+         "-f", str(tmp_path), "--num-threads", "1", "--hyperparams", "n_envs:8", "batch_size:4"]
+    )  # fmt: skip
+    assert list(np.load(os.path.join(folder, "evaluations.npz"))["timesteps"]) == [640]
+
+
+@pytest.mark.skipif(th.cuda.is_available(), reason="this machine has a CUDA device")
+def test_a_cuda_device_on_a_machine_without_one_is_refused_in_one_line(tmp_path):
+    command = [sys.executable, "-m", "bepal_zoo.train", "--algo", "tarmac", "--env", "pp", "--device", "cuda"]
+    refused = subprocess.run([*command, "-f", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2
+    last = refused.stderr.strip().splitlines()[-1]  # argparse: its usage, then the one error line
+    assert "argument --device: device 'cuda': this machine has no CUDA device" in last and last.endswith("use cpu or auto")
+    assert not os.listdir(tmp_path)  # nothing trained, no run folder

@@ -81,6 +81,11 @@ class TeamEvalCallback(BaseCallback):
             self.evaluate()
         return self.continue_training
 
+    def _on_training_end(self) -> None:
+        # a run shorter than its evaluation interval is evaluated once at its end rather than never
+        if self.eval_freq > 0 and not self.history["timesteps"] and self.continue_training:
+            self.evaluate()
+
     def evaluate(self) -> dict[str, np.ndarray]:
         policy = cast(CommActorCriticPolicy, self.model.policy)
         results = evaluate_team_policy(policy, self.eval_env, self.n_eval_episodes, self.deterministic)
