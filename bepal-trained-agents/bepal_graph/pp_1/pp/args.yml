@@ -1,13 +1,16 @@
 algo: bepal_graph
 conf_file: null
 deterministic_eval: false
+device: null
 env: pp
 env_kwargs: {}
+env_packages: []
 eval_env_kwargs: {}
 eval_episodes: 128
 eval_freq: 50000
 hyperparams: {}
 log_folder: logs
+log_interval: -1
 max_total_trials: null
 n_envs: 0
 n_eval_envs: null
