@@ -51,6 +51,27 @@ from bepal_envs.core import choice_error
 from bepal_zoo.common import run_folder
 from bepal_zoo.utils import ALGOS, PROTOCOLS
 
+#: folders a plan's run folders must not be written straight into
+SYSTEM_FOLDERS = (
+    "/",
+    "/bin",
+    "/boot",
+    "/dev",
+    "/etc",
+    "/home",
+    "/lib",
+    "/lib64",
+    "/opt",
+    "/proc",
+    "/root",
+    "/run",
+    "/sbin",
+    "/srv",
+    "/sys",
+    "/tmp",
+    "/usr",
+    "/var",
+)
 PLAN_KEYS = ("name", "log_folder", "pack_folder", "defaults", "runs")
 RUN_KEYS = (
     "algo",
@@ -134,6 +155,14 @@ def _check_keys(where: str, mapping: Any, valid: tuple[str, ...]) -> None:
             raise choice_error(f"key in {where}", key, valid)
 
 
+def plan_root(path: str, name: str, log_folder: str | None) -> str:
+    """The absolute root of a plan's run folders (``logs/campaigns/<name>`` by default); never a system folder."""
+    root = os.path.abspath(os.path.expanduser(log_folder or os.path.join("logs", "campaigns", name)))
+    if root in SYSTEM_FOLDERS or root == os.path.expanduser("~"):
+        raise ValueError(f"log_folder of {path} is {root}: run folders go in a folder of their own, e.g. ~/bepal-runs/{name}")
+    return root
+
+
 def read_plan(path: str, log_folder: str | None = None) -> Plan:
     """Parse and check a plan file; ``log_folder`` overrides the plan's."""
     with open(path) as file:
@@ -142,7 +171,7 @@ def read_plan(path: str, log_folder: str | None = None) -> Plan:
     if not raw.get("runs"):
         raise ValueError(f"plan {path} lists no runs (a 'runs:' list of {{algo: ..., env: ...}})")
     name = str(raw.get("name") or os.path.splitext(os.path.basename(path))[0])
-    root = os.path.abspath(os.path.expanduser(log_folder or raw.get("log_folder") or os.path.join("logs", "campaigns", name)))
+    root = plan_root(path, name, log_folder or raw.get("log_folder"))
     _check_keys(f"defaults of {path}", raw.get("defaults", {}), RUN_KEYS)
     defaults = {**DEFAULTS, **raw.get("defaults", {})}
     jobs: list[Job] = []

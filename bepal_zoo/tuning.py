@@ -21,6 +21,7 @@ import csv
 import math
 import os
 import random
+import re
 import socket
 import time
 import warnings
@@ -144,6 +145,20 @@ def make_pruner(name: str, n_startup_trials: int, n_evaluations: int) -> BasePru
     raise choice_error("pruner", name, PRUNERS)
 
 
+STORAGE_SCHEMES = ("sqlite", "postgresql", "mysql")
+
+
+def check_storage_url(url: str | None) -> None:
+    """Raise a one-line ``ValueError`` for a storage URL no storage would open (before any trial runs)."""
+    if url and "://" in url:
+        scheme = url.split("://", 1)[0].split("+", 1)[0]  # postgresql+psycopg://...
+        if scheme not in STORAGE_SCHEMES:
+            raise ValueError(
+                f"--storage {url!r}: unknown database {scheme!r}; use {', '.join(s + '://...' for s in STORAGE_SCHEMES)} "
+                "or a journal file path"
+            )
+
+
 def make_storage(url: str | None) -> BaseStorage | None:
     """An SQLAlchemy URL (SQLite, PostgreSQL, ...) or a journal file path; None: in memory, with a warning."""
     if not url:
@@ -208,6 +223,12 @@ class Tuner:
         self.manager, self.args = manager, manager.args
         self.score: tuple[str, bool] = get_spec(manager.env_id).game.score
         self.study_name = self.args.study_name or f"{manager.algo}_{manager.env_id}"
+        # the report and plots are files named after the study: a bad name would fail after the trials ran
+        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.=-]*", self.study_name):
+            raise ValueError(
+                f"--study-name {self.study_name!r}: use letters, digits and _ . = - (it names the report's files)"
+            )
+        check_storage_url(self.args.storage)
 
     def create_study(self) -> optuna.Study:
         args, seed = self.args, self.manager.seed

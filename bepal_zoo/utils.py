@@ -160,6 +160,11 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
+def _is_schedule(value: Any) -> bool:
+    """A schedule's spelling (``"lin_<x>"``, ``{linear: [a, b]}``, ...): its values are checked once parsed."""
+    return isinstance(value, str | dict)
+
+
 # What each numeric setting may be: a check and how the error names the valid values. Schedules (strings or
 # mappings) are checked by parse_schedule; None is allowed only where it has a meaning.
 VALUE_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
@@ -182,11 +187,35 @@ VALUE_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "aux_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
     "vector_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
     "grid_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
-    "learning_rate": (lambda v: not _is_number(v) or v > 0, "a number > 0 or a schedule"),
-    "clip_range": (lambda v: v is None or not _is_number(v) or v > 0, "a number > 0, a schedule or null (A2C)"),
-    "imitation_coef": (lambda v: not _is_number(v) or v >= 0, "a number >= 0 or a schedule"),
-    "teacher_prob": (lambda v: not _is_number(v) or 0 <= v <= 1, "a probability in [0, 1] or a schedule"),
+    "learning_rate": (lambda v: _is_schedule(v) or (_is_number(v) and v > 0), "a number > 0 or a schedule"),
+    "clip_range": (
+        lambda v: v is None or _is_schedule(v) or (_is_number(v) and v > 0),
+        "a number > 0, a schedule or null (A2C)",
+    ),
+    "imitation_coef": (lambda v: _is_schedule(v) or (_is_number(v) and v >= 0), "a number >= 0 or a schedule"),
+    "teacher_prob": (lambda v: _is_schedule(v) or (_is_number(v) and 0 <= v <= 1), "a probability in [0, 1] or a schedule"),
 }
+# The values a schedule may take over training (its start must also pass the rule above; a schedule may end at 0)
+SCHEDULE_RANGES: dict[str, tuple[float, float]] = {
+    "learning_rate": (0.0, math.inf),
+    "clip_range": (0.0, math.inf),
+    "imitation_coef": (0.0, math.inf),
+    "teacher_prob": (0.0, 1.0),
+}
+
+
+def check_schedule(key: str, raw: Any, schedule: Callable[[float], float]) -> None:
+    """Raise unless ``schedule`` (parsed from ``raw``) stays finite and in its key's range over training and
+    starts at a valid value."""
+    low, high = SCHEDULE_RANGES.get(key, (-math.inf, math.inf))
+    valid, expected = VALUE_RULES.get(key, (lambda v: True, "valid"))
+    for progress_remaining in [i / 20 for i in range(20, -1, -1)]:  # from the start of training
+        value = schedule(progress_remaining)
+        if not (math.isfinite(value) and low <= value <= high) or (progress_remaining == 1.0 and not valid(value)):
+            raise ValueError(
+                f"Bad hyperparameter {key}: {raw!r} is {value} at {1 - progress_remaining:.0%} of training; "
+                f"it must be {expected} throughout (it may end at {low:g})"
+            )
 
 
 def check_values(hyperparams: dict[str, Any]) -> None:
@@ -228,10 +257,17 @@ def split_hyperparams(
     kwargs = {k: v for k, v in hyperparams.items() if k not in ZOO_KEYS}
     for key in SCHEDULE_KEYS:
         if key in kwargs and kwargs[key] is not None:
-            kwargs[key] = parse_schedule(key, kwargs[key])
+            raw = kwargs[key]
+            kwargs[key] = parse_schedule(key, raw)
+            if callable(kwargs[key]):
+                check_schedule(key, raw, kwargs[key])
     if "policy_kwargs" in kwargs:
         kwargs["policy_kwargs"] = parse_policy_kwargs(kwargs["policy_kwargs"])
     preset = ALGOS[algo]
+    if zoo.get("policy", preset["policy"]) != preset["policy"]:  # a model saved under --algo must be that algo's
+        others = [name for name, p in ALGOS.items() if p["policy"] == zoo["policy"]]
+        hint = f"train {', '.join(others)} with --algo instead" if others else f"policies: {preset['policy']}"
+        raise ValueError(f"Bad hyperparameter policy: {zoo['policy']!r}; --algo {algo} trains a {preset['policy']} ({hint})")
     zoo.setdefault("policy", preset["policy"])
     if not preset["aux"]:
         kwargs["aux_coef"] = 0.0

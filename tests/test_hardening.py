@@ -12,6 +12,7 @@ import time
 import numpy as np
 import optuna
 import pytest
+import yaml
 
 from bepal_envs import make_env, make_game, make_vec_env
 from bepal_zoo import BEPAL
@@ -301,3 +302,54 @@ def test_a_run_killed_while_it_evaluates_a_checkpoint_step_keeps_that_evaluation
     monkeypatch.setattr(TeamEvalCallback, "evaluate", evaluate)
     train_module.train(argv)
     assert list(np.load(folder / "evaluations.npz")["timesteps"]) == [640, 1280, 1920]
+
+
+@pytest.mark.parametrize(
+    "setting, message",
+    [
+        ("learning_rate:.inf", "Bad hyperparameter learning_rate: inf; it must be a number > 0 or a schedule"),
+        ("imitation_coef:-.inf", "Bad hyperparameter imitation_coef: -inf; it must be a number >= 0 or a schedule"),
+        ("clip_range:lin_-1", "Bad hyperparameter clip_range: 'lin_-1' is -1.0 at 0% of training"),
+        ("teacher_prob:{linear: [1.0, 2.0]}", "Bad hyperparameter teacher_prob: {'linear': [1.0, 2.0]} is 1.05 at 5%"),
+        (
+            "policy:MAGICPolicy",
+            "Bad hyperparameter policy: 'MAGICPolicy'; --algo tarmac trains a TarMACPolicy (train bepal_graph, magic",
+        ),
+    ],
+)
+def test_values_that_would_fail_later_or_silently_are_refused_where_they_enter(setting, message):
+    from bepal_zoo.utils import parse_key_values, split_hyperparams
+
+    with pytest.raises(ValueError) as error:
+        split_hyperparams("tarmac", parse_key_values([setting]), "pp")
+    assert str(error.value).startswith(message), str(error.value)
+
+
+def test_every_shipped_preset_passes_the_schedule_checks():
+    from bepal_zoo.utils import ALGOS, hyperparams_dir, read_hyperparams, split_hyperparams
+
+    for algo in ALGOS:
+        with open(os.path.join(hyperparams_dir(), f"{algo}.yml")) as file:
+            for env_id in yaml.safe_load(file):
+                split_hyperparams(algo, read_hyperparams(algo, env_id), env_id)
+
+
+def test_a_bad_study_name_or_storage_url_is_refused_before_any_trial(tmp_path):
+    from bepal_zoo.train import SettingsError, train
+
+    base = ["--algo", "tarmac", "--env", "pp", "-optimize", "--n-trials", "1", "-n", "640", "-f", str(tmp_path)]
+    with pytest.raises(SettingsError, match=r"--study-name 'a/b': use letters"):
+        train([*base, "--study-name", "a/b", "--storage", str(tmp_path / "journal.log")])
+    with pytest.raises(SettingsError, match=r"--storage 'foo://bar': unknown database 'foo'"):
+        train([*base, "--storage", "foo://bar"])
+    assert not (tmp_path / "journal.log").exists()
+
+
+@pytest.mark.parametrize("folder", ["/", "/usr", "~"])
+def test_a_plan_cannot_write_its_run_folders_into_a_system_folder(tmp_path, folder):
+    from bepal_zoo import campaign
+
+    plan = tmp_path / "plan.yml"
+    plan.write_text(yaml.safe_dump({"log_folder": folder, "runs": [{"algo": "tarmac", "env": "pp"}]}))
+    with pytest.raises(ValueError, match="run folders go in a folder of their own"):
+        campaign.read_plan(str(plan))
