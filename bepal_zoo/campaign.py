@@ -49,6 +49,7 @@ import yaml
 from bepal_envs import get_spec
 from bepal_envs.core import choice_error
 from bepal_zoo.common import run_folder
+from bepal_zoo.common.yaml_files import read_yaml_mapping
 from bepal_zoo.utils import ALGOS, PROTOCOLS
 
 #: folders a plan's run folders must not be written straight into
@@ -165,8 +166,7 @@ def plan_root(path: str, name: str, log_folder: str | None) -> str:
 
 def read_plan(path: str, log_folder: str | None = None) -> Plan:
     """Parse and check a plan file; ``log_folder`` overrides the plan's."""
-    with open(path) as file:
-        raw = yaml.safe_load(file) or {}
+    raw = read_yaml_mapping(path, "plan")
     _check_keys(f"plan {path}", raw, PLAN_KEYS)
     if not raw.get("runs"):
         raise ValueError(f"plan {path} lists no runs (a 'runs:' list of {{algo: ..., env: ...}})")

@@ -21,8 +21,9 @@ from bepal_envs import ENV_SPECS, get_spec, list_envs
 from bepal_envs.core import choice_error
 from bepal_envs.registry import env_family
 from bepal_zoo.bepal.bepal import BEPAL
-from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common import run_folder, safe_load
+from bepal_zoo.common.policies import CommActorCriticPolicy
+from bepal_zoo.common.yaml_files import read_yaml_mapping
 
 # CLI algorithms are presets of one class: a baseline and its BEPAL twin differ only in the belief loss.
 ALGOS: dict[str, dict[str, Any]] = {
@@ -137,12 +138,13 @@ def read_hyperparams(algo: str, env_id: str, path: str | None = None, protocol: 
     if protocol not in PROTOCOLS:
         raise choice_error("protocol", protocol, PROTOCOLS)
     path = path or os.path.join(hyperparams_dir(), PROTOCOLS[protocol], f"{algo}.yml")
-    with open(path) as file:
-        table = yaml.safe_load(file) or {}
+    table = read_yaml_mapping(path, "hyperparameter file")
     if env_id not in table and env_family(env_id) in table:
         env_id = env_family(env_id)
     if env_id not in table:
-        raise ValueError(f"No hyperparameters for {env_id!r} in {path}; it has: {', '.join(table)}")
+        raise ValueError(f"No hyperparameters for {env_id!r} in {path}; it has: {', '.join(map(str, table))}")
+    if not isinstance(table[env_id], dict):
+        raise ValueError(f"The entry {env_id!r} of {path} must be a mapping of hyperparameters, got {table[env_id]!r}")
     return dict(table[env_id])
 
 

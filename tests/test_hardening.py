@@ -353,3 +353,34 @@ def test_a_plan_cannot_write_its_run_folders_into_a_system_folder(tmp_path, fold
     plan.write_text(yaml.safe_dump({"log_folder": folder, "runs": [{"algo": "tarmac", "env": "pp"}]}))
     with pytest.raises(ValueError, match="run folders go in a folder of their own"):
         campaign.read_plan(str(plan))
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("runs: [\n  - {algo: tarmac", "is not valid YAML at line 2, column 3"),
+        ("- a\n- b\n", "must be a YAML mapping (key: value lines), not a list"),
+        ("x: !!python/object/apply:os.system ['true']\n", "is not valid YAML at line 1"),
+    ],
+)
+def test_a_plan_or_conf_file_that_is_not_a_yaml_mapping_is_one_line(tmp_path, text, message):
+    bad = tmp_path / "bad.yml"
+    bad.write_text(text)
+    for command in (
+        ["bepal_zoo.campaign", str(bad), "--status"],
+        ["bepal_zoo.train", "--algo", "tarmac", "--env", "pp", "-conf", str(bad), "-f", str(tmp_path / "logs")],
+    ):
+        result = subprocess.run([sys.executable, "-m", *command], capture_output=True, text=True, timeout=120)
+        assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+        assert message in result.stderr and str(bad) in result.stderr
+
+
+def test_a_run_folder_with_a_garbled_settings_record_is_refused_in_one_line(tmp_path):
+    folder = tmp_path / "run"
+    command = [sys.executable, "-m", "bepal_zoo.train", "--algo", "tarmac", "--env", "pp", "--seed", "1", "-n", "640"]
+    command += ["--run-folder", str(folder), "--eval-freq", "640", "--eval-episodes", "4", "--hyperparams", "n_envs:8"]
+    assert subprocess.run(command, capture_output=True, timeout=300).returncode == 0
+    (folder / "pp" / "config.yml").write_text("n_envs: [8\n")
+    result = subprocess.run([*command[:-2], "-n", "1280"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "the run's settings" in result.stderr and "is not valid YAML" in result.stderr

@@ -35,6 +35,7 @@ import yaml
 from stable_baselines3.common.logger import CSVOutputFormat
 
 import bepal_envs
+from bepal_zoo.common.yaml_files import read_yaml_mapping
 
 CHECKPOINT_PATTERN = re.compile(r"rl_model_(\d+)_steps\.zip")
 STATUS_FILE, CODE_FILE, LOCK_FILE = "status.json", "code.yml", ".lock"
@@ -297,13 +298,11 @@ def check_unchanged(
     """
     problems = []
     if os.path.isfile(config_path):
-        with open(config_path) as file:
-            old = {k: v for k, v in (yaml.safe_load(file) or {}).items() if k not in may_change}
+        old = {k: v for k, v in read_yaml_mapping(config_path, "the run's settings").items() if k not in may_change}
         problems += [f"setting {d}" for d in differences(old, {k: v for k, v in config.items() if k not in may_change})]
     code_path = os.path.join(folder, CODE_FILE)
     if os.path.isfile(code_path):
-        with open(code_path) as file:
-            old_code = yaml.safe_load(file) or {}
+        old_code = read_yaml_mapping(code_path, "the run's code record")
         # a module that no longer counts as learning code (or was merged away) is not compared
         problems += [f"code {name} changed" for name in sorted(code) if old_code.get(name) != code[name]]
     if problems:
