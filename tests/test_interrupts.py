@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from bepal_zoo.common import run_folder
+from test_campaign import wait_for
 
 TINY = ["--hyperparams", "n_envs:8", "batch_size:4", "--num-threads", "1", "--verbose", "0", "--eval-episodes", "8"]
 
@@ -24,15 +25,6 @@ def train_command(folder, *extra, n=3200, save_freq=640, eval_freq=640):
         "--save-freq", str(save_freq), "--eval-freq", str(eval_freq), *TINY, *(["--run-folder", folder] if folder else []),
         *extra,
     ]  # fmt: skip
-
-
-def wait_for(condition, timeout=180.0):
-    end = time.time() + timeout
-    while time.time() < end:
-        if condition():
-            return
-        time.sleep(0.1)
-    raise TimeoutError("condition not met")
 
 
 def interrupt_after_first_checkpoint(command, folder, signum, cwd=None):
