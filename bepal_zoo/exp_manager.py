@@ -23,6 +23,7 @@ its share of the games and the same model; rank 0 alone writes the run folder, l
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shlex
 import sys
@@ -102,6 +103,13 @@ class ExperimentManager:
             else:
                 self._save_path = reserve_run_folder(os.path.join(self.args.log_folder, self.algo), self.env_id)
         return self._save_path
+
+    def release_unused_folder(self) -> None:
+        """Remove the numbered run folder reserved for this run while it is still empty (a run refused before
+        it started must not leave one behind: it would be the "latest run" ``enjoy`` picks)."""
+        if self._save_path is not None and not self.run_dir and os.path.isdir(self._save_path):
+            with contextlib.suppress(OSError):  # not empty: something was written, keep it
+                os.rmdir(self._save_path)
 
     @property
     def saved_config(self) -> dict[str, Any]:

@@ -149,9 +149,13 @@ def train(argv: list[str] | None = None) -> str:
             return manager.save_path
         # (a campaign's status probe may hold the lock for a moment: wait that long)
         with run_folder.run_lock(args.run_folder, wait_s=2.0) if args.run_folder else contextlib.nullcontext():
-            with settings_errors():
-                model = manager.setup_experiment()
-                callbacks = manager.callbacks()
+            try:
+                with settings_errors():
+                    model = manager.setup_experiment()
+                    callbacks = manager.callbacks()
+            except SettingsError:
+                manager.release_unused_folder()  # a numbered folder reserved for a run that never started
+                raise
             manager.save_config()
             manager.learn(model, callbacks)
         return manager.save_path if manager.is_main else ""

@@ -384,3 +384,11 @@ def test_a_run_folder_with_a_garbled_settings_record_is_refused_in_one_line(tmp_
     result = subprocess.run([*command[:-2], "-n", "1280"], capture_output=True, text=True, timeout=300)
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
     assert "the run's settings" in result.stderr and "is not valid YAML" in result.stderr
+
+
+def test_a_run_refused_for_its_env_settings_leaves_no_numbered_folder(tmp_path):
+    from bepal_zoo.train import SettingsError, train
+
+    with pytest.raises(SettingsError, match="vision must be an integer >= 0, got -1"):
+        train(["--algo", "tarmac", "--env", "pp", "--env-kwargs", "vision:-1", "-f", str(tmp_path)])
+    assert not (tmp_path / "tarmac" / "pp_1").exists()  # else enjoy's "latest run" would be this empty folder
