@@ -32,10 +32,12 @@ from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import METRIC_NAMES, EpisodeQuota, check_obs, play_team_policy
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.utils import (
+    add_env_packages_argument,
     add_run_arguments,
     check_video,
     exit_with_error,
     find_run,
+    import_env_packages,
     model_path,
     positive_int,
     run_env_kwargs,
@@ -54,6 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--gif", default=None, metavar="PATH", help="record game 0's first episode as a GIF")
     parser.add_argument("--video", default=None, metavar="PATH", help="the same as mp4 (needs imageio and imageio-ffmpeg)")
     parser.add_argument("--fps", type=float, default=5.0, help="frames per second of --gif and --video")
+    add_env_packages_argument(parser)
     return parser
 
 
@@ -105,7 +108,9 @@ def enjoy(argv: list[str] | None = None) -> dict[str, np.ndarray]:
     :return: ``{"r": team returns, "l": lengths, <metric>: values}`` of the finished episodes, in the order
         they finished
     """
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    import_env_packages(argv)  # before the parser checks --env: they register env ids
+    args = build_parser().parse_args(argv)
     if args.video:
         check_video()
     run = find_run(args.folder, args.algo, args.env, args.exp_id)

@@ -30,7 +30,16 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import evaluate_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import env_id_type, exit_with_error, find_run, model_path, positive_int, run_env_kwargs
+from bepal_zoo.utils import (
+    add_env_packages_argument,
+    env_id_type,
+    exit_with_error,
+    find_run,
+    import_env_packages,
+    model_path,
+    positive_int,
+    run_env_kwargs,
+)
 from bepal_zoo.hub import NETWORK_ERRORS, HfApi, HfHubHTTPError, repo_id, run_files
 from bepal_zoo.model_card import model_card
 from bepal_zoo.utils import ALGOS
@@ -53,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the evaluation games and actions")
     parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads (0: their defaults)")
+    add_env_packages_argument(parser)
     return parser
 
 
@@ -111,7 +121,9 @@ def upload(folder: str, repo: str, env: str, message: str, private: bool = False
 
 def push_to_hub(argv: list[str] | None = None) -> str:
     """Run ``python -m bepal_zoo.push_to_hub`` with ``argv``; returns the repo's URL or the ``--local-repo`` path."""
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    import_env_packages(argv)  # before the parser checks --env: they register env ids
+    args = build_parser().parse_args(argv)
     if args.n_envs < 0:
         raise ValueError(f"--n-envs must be >= 0 (0: one game per episode), got {args.n_envs}")
     args.n_envs = args.n_envs or min(args.n_episodes, 64)

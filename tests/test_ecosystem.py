@@ -73,6 +73,29 @@ def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch,
         train([*argv, "--env-packages", "no_such_module"])
 
 
+def test_a_model_of_an_env_of_ones_own_is_played_back_with_the_same_env_packages(tmp_path):
+    (tmp_path / "my_envs2.py").write_text(
+        "from bepal_envs import register_env\n"
+        "from bepal_envs.predator_prey import PredatorPrey, PredatorPreyConfig\n"
+        "register_env('pp-6x6', PredatorPrey, PredatorPreyConfig, {'grid_size': 6, 'n_predators': 2, 'max_steps': 10})\n"
+    )
+    conf = tmp_path / "tarmac.yml"
+    conf.write_text(yaml.safe_dump({"pp-6x6": {"n_envs": 4, "n_steps": 10, "n_timesteps": 80}}))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+    logs = str(tmp_path / "logs")
+    common = ["--algo", "tarmac", "--env", "pp-6x6", "-f", logs]
+
+    def run(module, *argv):
+        return subprocess.run([sys.executable, "-m", module, *argv], capture_output=True, text=True, env=env, timeout=300)
+
+    trained = run("bepal_zoo.train", *common, "-conf", str(conf), "--env-packages", "my_envs2", "--eval-freq", "-1")
+    assert trained.returncode == 0, trained.stderr
+    played = run("bepal_zoo.enjoy", *common, "--no-render", "--n-episodes", "2", "--env-packages", "my_envs2")
+    assert played.returncode == 0, played.stderr
+    refused = run("bepal_zoo.enjoy", *common, "--no-render", "--n-episodes", "2")
+    assert refused.returncode == 2 and "'pp-6x6'" in refused.stderr.strip().splitlines()[-1]
+
+
 @pytest.mark.filterwarnings("ignore:'bepal_zoo:RuntimeWarning")  # runpy, on modules this test process imported
 def test_the_console_command_runs_each_module_as_python_dash_m(capsys, monkeypatch):
     monkeypatch.setattr(sys, "argv", list(sys.argv))

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from bepal_zoo.analysis.decoding import DecodedEpisode, load_run, play_and_decode
-from bepal_zoo.utils import add_run_arguments, exit_with_error, write_gif
+from bepal_zoo.utils import add_env_packages_argument, add_run_arguments, exit_with_error, import_env_packages, write_gif
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--steps", type=int, default=0, help="draw the first T steps (0: the whole episode)")
     parser.add_argument("-o", "--output-dir", default="beliefs", help="folder of the PNGs and the GIF")
     parser.add_argument("--fps", type=float, default=2.0, help="frames per second of the GIF")
+    add_env_packages_argument(parser)
     return parser
 
 
@@ -159,7 +160,9 @@ def beliefs(argv: list[str] | None = None) -> dict[str, Any]:
 
     :return: ``{"episode": the DecodedEpisode, "errors": agent K's per-step error (T,), "paths": PNGs, then the GIF}``
     """
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    import_env_packages(argv)  # before the parser checks --env: they register env ids
+    args = build_parser().parse_args(argv)
     model, env = load_run(args, n_envs=1)
     try:
         if not env.game.has_belief_grid:

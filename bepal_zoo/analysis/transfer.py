@@ -33,11 +33,13 @@ from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import SENSOR_FIELDS, check_obs, evaluate_team_policy
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.utils import (
+    add_env_packages_argument,
     add_model_arguments,
     add_play_arguments,
     env_id_type,
     exit_with_error,
     find_run,
+    import_env_packages,
     model_path,
     positive_int,
     run_env_kwargs,
@@ -64,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_play_arguments(parser)  # the same --seed for every cell
     parser.add_argument("--digits", type=int, default=2, help="decimals in the Markdown table (the CSV has 6)")
     parser.add_argument("-o", "--output", default=None, help="write <stem>.md and <stem>.csv")
+    add_env_packages_argument(parser)
     return parser
 
 
@@ -140,7 +143,9 @@ def write_csv(scores: Results, train_env: str, path: str) -> None:
 
 def transfer(argv: list[str] | None = None) -> Results:
     """Run ``python -m bepal_zoo.analysis.transfer`` with ``argv``: per-episode ``r``, ``l`` and metrics."""
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    import_env_packages(argv)  # before the parser checks --env: they register env ids
+    args = build_parser().parse_args(argv)
     scores = transfer_scores(args)
     mode = "greedy" if args.deterministic else "sampled"
     caption = (
