@@ -42,6 +42,7 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
 from bepal_zoo.common.callbacks import TeamEvalCallback
 from bepal_zoo.hyperparams_opt import convert_params, sample_params
+from bepal_zoo.utils import ALGOS
 
 SAMPLERS = ("tpe", "random", "cmaes")
 PRUNERS = ("median", "halving", "none")
@@ -229,6 +230,11 @@ class Tuner:
                 f"--study-name {self.study_name!r}: use letters, digits and _ . = - (it names the report's files)"
             )
         check_storage_url(self.args.storage)
+        space = getattr(self.args, "search_space", "all")
+        if space == "belief" and not ALGOS[manager.algo]["aux"]:  # every trial would fail, and the study "succeed"
+            raise ValueError(
+                f"--search-space belief: {manager.algo} has no belief loss; use a belief preset (bepal, bepal_graph)"
+            )
 
     def create_study(self) -> optuna.Study:
         args, seed = self.args, self.manager.seed

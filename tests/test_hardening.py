@@ -392,3 +392,12 @@ def test_a_run_refused_for_its_env_settings_leaves_no_numbered_folder(tmp_path):
     with pytest.raises(SettingsError, match="vision must be an integer >= 0, got -1"):
         train(["--algo", "tarmac", "--env", "pp", "--env-kwargs", "vision:-1", "-f", str(tmp_path)])
     assert not (tmp_path / "tarmac" / "pp_1").exists()  # else enjoy's "latest run" would be this empty folder
+
+
+def test_a_belief_search_on_a_preset_without_a_belief_loss_is_refused_before_any_trial(tmp_path):
+    from bepal_zoo.train import SettingsError, train
+
+    argv = ["--algo", "tarmac", "--env", "pp", "-optimize", "--search-space", "belief", "--n-trials", "1", "-n", "640"]
+    with pytest.raises(SettingsError, match="--search-space belief: tarmac has no belief loss"):
+        train([*argv, "-f", str(tmp_path)])
+    assert not list(tmp_path.rglob("report_*.csv"))  # no study ran
