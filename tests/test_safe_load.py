@@ -105,3 +105,24 @@ def test_every_shipped_agent_loads_safely_as_it_did_before(path):
     assert safe.observation_space == trusted.observation_space and safe.action_space == trusted.action_space
     for a, b in zip(safe.policy.state_dict().values(), trusted.policy.state_dict().values(), strict=True):
         assert th.equal(a, b)
+
+
+def test_a_zip_whose_settings_unpack_to_too_much_is_refused_before_reading(saved, tmp_path):
+    """A ``data`` member of 32 MB (16 KB packed) is refused from its header, before anything is unpacked."""
+    bomb = str(tmp_path / "bomb.zip")
+    with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as zout, zipfile.ZipFile(saved) as zin:
+        for item in zin.infolist():
+            content = zin.read(item.filename)
+            if item.filename == "data":
+                content = content[:-1] + b', "padding": "' + b" " * (32 * 2**20) + b'"}'
+            zout.writestr(item.filename, content)
+    assert os.path.getsize(bomb) < 2**20
+    with pytest.raises(ValueError, match=r"its member 'data' unpacks to 33,5\d\d,\d\d\d bytes, over the 16,777,216"):
+        BEPAL.load(bomb)
+
+
+def test_a_model_file_cut_short_is_one_line_naming_it(saved, tmp_path):
+    cut = tmp_path / "cut.zip"
+    cut.write_bytes(open(saved, "rb").read()[:500])
+    with pytest.raises(ValueError, match=r"cut.zip is not a zip file .*was it cut short"):
+        BEPAL.load(str(cut))

@@ -36,17 +36,43 @@ RESET_ON_LEARN = ("ep_info_buffer", "ep_success_buffer", "lr_schedule")
 SCHEDULES = ("learning_rate", "teacher_prob", "imitation_coef", "clip_range", "clip_range_vf")
 
 
+#: the most a model zip's members may unpack to: its settings (kilobytes in every zoo model) and the rest
+#: (weights and optimizer state: megabytes), checked before anything is read, so a crafted zip cannot
+#: make a load allocate gigabytes
+MAX_DATA_BYTES = 16 * 2**20
+MAX_MEMBER_BYTES = 2**30
+
+
+def _read_checked(archive: zipfile.ZipFile, name: str) -> dict[str, Any]:
+    for item in archive.infolist():
+        limit = MAX_DATA_BYTES if item.filename == "data" else MAX_MEMBER_BYTES
+        if item.file_size > limit:
+            raise ValueError(
+                f"{name}: its member {item.filename!r} unpacks to {item.file_size:,} bytes, over the {limit:,} a model may "
+                "hold; not a model this code saved"
+            )
+    if "data" not in archive.namelist():
+        raise ValueError(f"{name}: no 'data' member; not a model saved by BEPAL.save")
+    return dict(json.loads(archive.read("data")))
+
+
 def read_data(path_or_file: Any) -> tuple[dict[str, Any], Any]:
     """The zip's ``data`` JSON, and what to hand SB3's ``load`` (a file object is read once and replayed)."""
     if hasattr(path_or_file, "read"):
         raw = path_or_file.read()
-        with zipfile.ZipFile(io.BytesIO(raw)) as archive:
-            return json.loads(archive.read("data")), io.BytesIO(raw)
+        try:
+            with zipfile.ZipFile(io.BytesIO(raw)) as archive:
+                return _read_checked(archive, "the model file"), io.BytesIO(raw)
+        except zipfile.BadZipFile as error:
+            raise ValueError(f"the model file is not a zip file ({error}); was it cut short?") from None
     path = str(path_or_file)
     if not path.endswith(".zip") and os.path.isfile(f"{path}.zip"):  # SB3 adds the suffix too
         path = f"{path}.zip"
-    with zipfile.ZipFile(path) as archive:
-        return json.loads(archive.read("data")), path
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return _read_checked(archive, path), path
+    except zipfile.BadZipFile as error:
+        raise ValueError(f"{path} is not a zip file ({error}); was it cut short? Load another checkpoint") from None
 
 
 def safe_custom_objects(data: dict[str, Any], policies: dict[str, type]) -> dict[str, Any]:
