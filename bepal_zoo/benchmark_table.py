@@ -144,7 +144,7 @@ def find_runs(folders: list[str], envs: list[str] | None = None) -> list[Run]:
             if not os.path.basename(folder).startswith(f"{env}_") or (envs and env not in envs):
                 continue  # best_model.zip, checkpoints, other envs
             status = read_status(folder)
-            if status and not status.get("finished"):
+            if status and status.get("finished") is not True:  # ("no" is not finished)
                 continue
             config = _read_yaml(os.path.join(folder, env, "config.yml"))
             args = _read_yaml(os.path.join(folder, env, "args.yml"))

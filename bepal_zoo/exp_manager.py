@@ -121,7 +121,7 @@ class ExperimentManager:
         if not self.run_dir:
             return False
         status = run_folder.read_status(self.save_path)
-        return bool(status.get("finished")) and int(status.get("timesteps", 0)) >= self.n_timesteps
+        return status.get("finished") is True and int(status.get("timesteps", 0)) >= self.n_timesteps
 
     def resume_checkpoint(self) -> tuple[int, str] | None:
         """The checkpoint a ``--run-folder`` run continues from (None: a fresh run), after checking that the
@@ -305,6 +305,10 @@ class ExperimentManager:
                     print(f"Interrupted {where}: checkpoint {path}; {then}", file=sys.stderr)
                 else:
                     path = run_folder.atomic_save_model(model, os.path.join(self.save_path, self.env_id))
+                    # marked, so the benchmark page and campaigns do not take it for a finished run
+                    run_folder.write_status(
+                        self.save_path, timesteps=int(model.num_timesteps), n_timesteps=self.n_timesteps, finished=False
+                    )
                     print(f"Interrupted {where}: the unfinished model is saved to {path}", file=sys.stderr)
             raise SystemExit(status) from None
         if self.is_main:

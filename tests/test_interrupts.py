@@ -74,6 +74,7 @@ def test_an_interrupted_plain_run_saves_its_model_and_says_it_is_unfinished(tmp_
     _, err = process.communicate(timeout=120)
     assert process.returncode == 143
     assert "Interrupted at " in err and "the unfinished model is saved to" in err and (run / "pp.zip").is_file()
+    assert run_folder.read_status(str(run))["finished"] is False  # the page does not score it as finished
 
 
 def fake_model(path, steps):
