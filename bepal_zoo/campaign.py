@@ -523,7 +523,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="ADDRESS",
         help="train every run as a task of a Ray cluster instead (auto: the running cluster, local: one started in "
-        "this process, or HOST:PORT); --jobs is then the cluster's CPUs",
+        "this process with --jobs CPUs, or HOST:PORT); the cluster's CPUs then decide how many train at once",
     )
     parser.add_argument(
         "--only",
@@ -559,7 +559,9 @@ def main(argv: list[str] | None = None) -> int:
         elif args.ray:
             from bepal_zoo.ray_campaign import run_campaign_on_ray  # ray is an optional extra
 
-            states = run_campaign_on_ray(full, args.ray, report_every_s=args.report_every, only=plan.jobs)
+            states = run_campaign_on_ray(
+                full, args.ray, report_every_s=args.report_every, only=plan.jobs, local_cpus=args.jobs
+            )
             return 1 if "failed" in states.values() else 0
         else:
             states = run_campaign(full, args.jobs, report_every_s=args.report_every, only=plan.jobs)

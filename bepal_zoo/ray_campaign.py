@@ -50,8 +50,9 @@ def import_ray() -> ModuleType:
     return ray
 
 
-def connect(address: str) -> ModuleType:
-    """``ray`` connected to the cluster at ``address`` (``local``: a new one-machine cluster in this process)."""
+def connect(address: str, local_cpus: int | None = None) -> ModuleType:
+    """``ray`` connected to the cluster at ``address`` (``local``: a new one-machine cluster in this process,
+    with ``local_cpus`` CPUs: all of the machine's by default)."""
     ray = import_ray()
     if address not in ("local", "auto") and not address.startswith("ray://"):
         host, _, port = address.rpartition(":")
@@ -61,7 +62,7 @@ def connect(address: str) -> ModuleType:
             raise ValueError(f"--ray {address}: no Ray head answers there; start one with 'ray start --head'") from None
     try:
         if address == "local":  # Ray starts its workers at nice 15: beside other work, training would crawl
-            ray.init(include_dashboard=False, log_to_driver=False, _system_config={"worker_niceness": 0})
+            ray.init(num_cpus=local_cpus, include_dashboard=False, log_to_driver=False, _system_config={"worker_niceness": 0})
         else:
             ray.init(address=address, log_to_driver=False)
     except (ConnectionError, RuntimeError, ValueError) as error:
@@ -82,6 +83,7 @@ def _sees(path: str, token: str) -> tuple[str, bool]:
 
 def check_shared_folder(ray: ModuleType, folder: str, timeout_s: float = 120.0) -> None:
     """Raise unless every living node of the cluster sees ``folder`` (a file written here, read there)."""
+    from ray.exceptions import GetTimeoutError, RayError
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
     os.makedirs(folder, exist_ok=True)
@@ -98,10 +100,20 @@ def check_shared_folder(ray: ModuleType, folder: str, timeout_s: float = 120.0) 
             )
             for node in nodes
         ]
-        answers = ray.get(refs, timeout=timeout_s)
+        deadline = time.monotonic() + timeout_s
+        blind = []
+        for node, ref in zip(nodes, refs, strict=True):
+            name = node["NodeManagerAddress"]
+            try:
+                host, seen = ray.get(ref, timeout=max(deadline - time.monotonic(), 1.0))
+            except GetTimeoutError:
+                host, seen = f"no answer in {timeout_s:.0f} s", False
+            except RayError:  # the node went away since it was listed (a lost node not yet marked dead)
+                continue
+            if not seen:
+                blind.append(f"{name} ({host})")
     finally:
         os.remove(marker)
-    blind = [f"{node['NodeManagerAddress']} ({host})" for node, (host, seen) in zip(nodes, answers, strict=True) if not seen]
     if blind:
         raise ValueError(
             f"the plan's log_folder {folder} is not visible at that path on every node of the Ray cluster (not on "
@@ -151,12 +163,18 @@ def train_run(argv: list[str], folder: str, cwd: str) -> tuple[int, str]:
 
 
 def run_campaign_on_ray(
-    plan: Plan, address: str, poll_s: float = 2.0, report_every_s: float = 300.0, only: list[Job] | None = None
+    plan: Plan,
+    address: str,
+    poll_s: float = 2.0,
+    report_every_s: float = 300.0,
+    only: list[Job] | None = None,
+    local_cpus: int | None = None,
 ) -> dict[str, str]:
     """Train every unfinished run of ``plan`` (of ``only``, where given) as Ray tasks on the cluster at
     ``address``, all submitted at once in plan order (Ray starts them as CPUs free up); returns each run's
-    final state, as :func:`bepal_zoo.campaign.run_campaign` does."""
-    ray = connect(address)
+    final state, as :func:`bepal_zoo.campaign.run_campaign` does. ``local_cpus``: the CPUs of a ``local``
+    cluster."""
+    ray = connect(address, local_cpus)
     try:
         check_shared_folder(ray, plan.log_folder)
         jobs = plan.jobs if only is None else only

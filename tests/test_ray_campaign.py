@@ -46,6 +46,36 @@ def parent_of(pid: int) -> int:
         return int(file.read().rsplit(")", 1)[1].split()[1])
 
 
+def descendants(pid: int) -> list[int]:
+    """``pid``'s children, their children, ... (a node's Ray workers are its raylet's children, and name
+    themselves ``ray::...``, not the node's folder)."""
+    parents = {}
+    for name in os.listdir("/proc"):
+        if name.isdigit():
+            try:
+                parents[int(name)] = parent_of(int(name))
+            except (OSError, ValueError, IndexError):
+                pass
+    found, frontier = [], [pid]
+    while frontier:
+        children = [child for child, parent in parents.items() if parent in frontier]
+        found += children
+        frontier = children
+    return found
+
+
+def kill_node(marker: str) -> None:
+    """Everything a node runs, at once, as when its machine goes away: its processes and their descendants."""
+    pids = set(processes_of(marker))
+    for pid in list(pids):
+        pids.update(descendants(pid))
+    for pid in pids:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
 def raylet_of(marker: str) -> int:
     (pid,) = [p for p in processes_of(marker) if open(f"/proc/{p}/comm").read().strip() == "raylet"]
     return pid
@@ -79,11 +109,7 @@ def two_node_cluster():
         yield f"127.0.0.1:{port}", head, worker
     finally:
         for marker in (worker, head):
-            for pid in processes_of(marker):
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
+            kill_node(marker)
             shutil.rmtree(marker, ignore_errors=True)
 
 
@@ -92,7 +118,7 @@ def test_a_plan_on_two_ray_nodes_survives_losing_a_node_and_the_driver(tmp_path,
     run from its checkpoint); then the driver is killed with ``kill -9`` (its runs die with it) and started
     again: every run finishes once, each with one continuous curve, and ``--status`` says so."""
     address, _, worker = two_node_cluster
-    plan_path = write_plan(tmp_path, [{"algo": "tarmac", "env": "pp", "seeds": [1, 2, 3, 4]}], n_timesteps=3200, save_freq=640)
+    plan_path = write_plan(tmp_path, [{"algo": "tarmac", "env": "pp", "seeds": [1, 2, 3, 4]}], n_timesteps=6400, save_freq=640)
     plan = campaign.read_plan(plan_path)
     command = [sys.executable, "-m", "bepal_zoo.campaign", plan_path, "--ray", address, "--report-every", "5"]
     worker_raylet = raylet_of(worker)
@@ -108,18 +134,22 @@ def test_a_plan_on_two_ray_nodes_survives_losing_a_node_and_the_driver(tmp_path,
         except (OSError, TypeError):
             return False
 
-    def victim():
-        return next((job for job in plan.jobs if run_folder.latest_checkpoint(job.folder) and on_the_worker_node(job)), None)
+    def victim():  # a run training on the worker node, with a checkpoint and most of its steps ahead
+        def ready(job):
+            latest = run_folder.latest_checkpoint(job.folder)
+            return latest is not None and latest[0] <= 1920 and on_the_worker_node(job)
+
+        return next((job for job in plan.jobs if ready(job)), None)
 
     driver = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     try:
         wait_for(lambda: victim() is not None, timeout=240)
         lost = victim()
-        for pid in processes_of(worker):  # the node goes away: its raylet and everything it started
-            os.kill(pid, signal.SIGKILL)
+        kill_node(worker)  # the node goes away: its raylet, its Ray workers and their trainers
         # the lost run continues on the head node; once it has a new checkpoint, the driver is killed
         lost_at = run_folder.latest_checkpoint(lost.folder)[0]
-        moved_on = lambda: run_folder.latest_checkpoint(lost.folder)[0] > lost_at and trainer(lost)  # noqa: E731
+        # (and far from its end, so that it is still training when the driver is killed just after)
+        moved_on = lambda: lost_at < run_folder.latest_checkpoint(lost.folder)[0] <= 3840 and trainer(lost)  # noqa: E731
         wait_for(lambda: moved_on() or driver.poll() is not None)
         assert driver.poll() is None, "the driver ended before it was killed"
         pids = [pid for job in plan.jobs if (pid := trainer(job))]
@@ -135,12 +165,12 @@ def test_a_plan_on_two_ray_nodes_survives_losing_a_node_and_the_driver(tmp_path,
     assert again.returncode == 0, again.stdout + again.stderr
     for job in plan.jobs:
         steps = np.load(os.path.join(job.folder, "evaluations.npz"))["timesteps"]
-        assert list(steps) == list(range(640, 3201, 640)), (job.name, steps)  # one curve, each step evaluated once
+        assert list(steps) == list(range(640, 6401, 640)), (job.name, steps)  # one curve, each step evaluated once
         assert run_folder.read_status(job.folder)["finished"]
     commands = open(os.path.join(lost.folder, "pp", "command.txt")).read()
     assert commands.count("bepal_zoo.train") == 3  # started, continued after the node, after the driver
     status = subprocess.run([*command[:3], plan_path, "--status"], capture_output=True, text=True, check=True).stdout
-    assert all(f"| {job.name} | finished | 3,200 | 3,200 |" in status for job in plan.jobs), status
+    assert all(f"| {job.name} | finished | 6,400 | 6,400 |" in status for job in plan.jobs), status
 
 
 def test_the_ray_path_refuses_a_cluster_that_is_not_there(tmp_path, capsys):
@@ -200,3 +230,13 @@ def test_a_node_reads_the_probe_file_only_with_the_right_content(tmp_path):
     assert _sees(str(tmp_path / "probe"), "token")[1]
     assert not _sees(str(tmp_path / "probe"), "other")[1]
     assert not _sees(str(tmp_path / "missing"), "token")[1]
+
+
+def test_a_local_cluster_has_the_cpus_jobs_gives_it():
+    from bepal_zoo.ray_campaign import connect
+
+    connected = connect("local", 1)
+    try:
+        assert connected.cluster_resources()["CPU"] == 1  # --ray local --jobs 1: one run at a time
+    finally:
+        connected.shutdown()

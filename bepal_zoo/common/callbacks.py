@@ -82,8 +82,9 @@ class TeamEvalCallback(BaseCallback):
         return self.continue_training
 
     def _on_training_end(self) -> None:
-        # a run shorter than its evaluation interval is evaluated once at its end rather than never
-        if self.eval_freq > 0 and not self.history["timesteps"] and self.continue_training:
+        # a run shorter than its evaluation interval is evaluated once at its end rather than never (decided from
+        # the step count alone, so that every data-parallel worker takes the same decision)
+        if 0 < self.num_timesteps < self.eval_freq and not self.history["timesteps"] and self.continue_training:
             self.evaluate()
 
     def evaluate(self) -> dict[str, np.ndarray]:
