@@ -125,6 +125,7 @@ def _trainer_start() -> None:
     """In the training process before exec: die with the task's worker, and run at normal priority where
     allowed (Ray starts workers at nice 15; a cluster started with ``RAY_worker_niceness=0`` needs no privilege)."""
     _die_with_parent()
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # a Ray worker ignores SIGINT, and an exec keeps that: undo it
     try:
         os.nice(-os.nice(0))
     except OSError:
@@ -152,9 +153,11 @@ def train_run(argv: list[str], folder: str, cwd: str) -> tuple[int, str]:
                 preexec_fn=_trainer_start,
             )
         try:
-            code = process.wait()
-        except (KeyboardInterrupt, SystemExit):  # ray.cancel: checkpoint and stop
-            process.send_signal(signal.SIGINT)
+            while process.poll() is None:  # polled, so that ray.cancel's KeyboardInterrupt reaches this thread
+                time.sleep(0.5)
+            code = process.returncode
+        except (KeyboardInterrupt, SystemExit):  # ray.cancel: checkpoint and stop (SIGTERM: train handles it always)
+            process.send_signal(signal.SIGTERM)
             process.wait()
             raise
         if code != run_folder.LOCKED_EXIT or time.monotonic() >= deadline:
