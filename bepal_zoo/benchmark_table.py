@@ -50,7 +50,7 @@ from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import check_obs, evaluate_team_policy
 from bepal_zoo.common.run_folder import atomic_open, compact_model, read_status
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import add_env_packages_argument, import_env_packages, label_pair, run_env_kwargs
+from bepal_zoo.utils import add_env_packages_argument, parse_command_line, label_pair, run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
 from bepal_zoo.analysis.statistics import (
     compare,
@@ -635,9 +635,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    import_env_packages(argv)  # before the parser checks --env: they register env ids
-    args = build_parser().parse_args(argv)
+    args = parse_command_line(build_parser, argv)
     try:
         for name, value in (("--n-episodes", args.n_episodes), ("--reps", args.reps), ("--min-seeds", args.min_seeds)):
             if value < 1:  # checked before the evaluations, which take minutes

@@ -251,7 +251,8 @@ def job_progress(job: Job) -> dict[str, Any]:
     steps = int(status.get("timesteps", latest[0] if latest else 0))
     target = int(status.get("n_timesteps") or job.n_timesteps or 0)
     finished = status.get("finished") is True and steps >= (job.n_timesteps or 0)
-    if not finished and steps and trainer_elsewhere(job) is None:  # stopped: a resume starts from its checkpoint
+    trainer = None if finished else trainer_elsewhere(job)
+    if not finished and steps and trainer is None:  # stopped: a resume starts from its checkpoint
         steps = latest[0] if latest else 0
     fps = float(status.get("fps", 0.0))
     eta = (target - steps) / fps if fps > 0 and target > steps else None
@@ -263,6 +264,7 @@ def job_progress(job: Job) -> dict[str, Any]:
         "metric": metric,
         "eta_s": eta,
         "finished": finished,
+        "trainer": trainer,  # the pid of a process that trains it now (here or on another node), else None
     }
 
 
@@ -305,7 +307,7 @@ def status_table(plan: Plan, states: dict[str, str]) -> str:
     for job in plan.jobs:
         p = job_progress(job)
         state = "finished" if p["finished"] else states.get(job.name, "started" if p["steps"] else "waiting")
-        if state in ("started", "waiting") and trainer_elsewhere(job) is not None:
+        if state in ("started", "waiting") and p["trainer"] is not None:
             state = "running"
         score = "-" if p["score"] is None else f"{p['metric']} {p['score']:.3g}"
         fps = f"{p['fps']:.0f}" if state == "running" else "-"

@@ -37,7 +37,7 @@ from bepal_zoo.utils import (
     check_video,
     exit_with_error,
     find_run,
-    import_env_packages,
+    parse_command_line,
     model_path,
     positive_int,
     run_env_kwargs,
@@ -108,9 +108,7 @@ def enjoy(argv: list[str] | None = None) -> dict[str, np.ndarray]:
     :return: ``{"r": team returns, "l": lengths, <metric>: values}`` of the finished episodes, in the order
         they finished
     """
-    argv = list(sys.argv[1:] if argv is None else argv)
-    import_env_packages(argv)  # before the parser checks --env: they register env ids
-    args = build_parser().parse_args(argv)
+    args = parse_command_line(build_parser, argv)
     if args.video:
         check_video()
     run = find_run(args.folder, args.algo, args.env, args.exp_id)

@@ -198,7 +198,7 @@ class ExperimentManager:
             if checkpoint:  # continue the run's step count, curve, log and best model from the checkpoint
                 self.resumed_from = int(model.num_timesteps)
                 run_folder.truncate_progress(os.path.join(self.save_path, "progress.csv"), self.resumed_from)
-                rolled_back = run_folder.roll_back_best(self.save_path, checkpoint[1])
+                rolled_back = run_folder.roll_back_best(self.save_path, checkpoint)
                 if rolled_back:
                     print(f"Run {self.save_path}: {rolled_back}")
             if self.worker_seed is not None:  # seed torch, numpy and the games as a fresh run does

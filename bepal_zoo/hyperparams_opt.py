@@ -60,14 +60,19 @@ def has_grid_target(env_id: str) -> bool:
 SEARCH_SPACES = ("all", "belief")
 
 
-def sample_params(trial: optuna.Trial, algo: str, env_id: str, space: str = "all") -> dict[str, Any]:
-    """Raw values for ``algo`` (a preset of :data:`bepal_zoo.utils.ALGOS`) on ``env_id`` over ``space``."""
-    if algo not in ALGOS:
-        raise choice_error("algo", algo, ALGOS)
+def check_search_space(algo: str, space: str) -> None:
+    """Raise unless ``space`` is a search space ``algo`` can be tuned over (checked before any trial runs)."""
     if space not in SEARCH_SPACES:
         raise choice_error("search space", space, SEARCH_SPACES)
     if space == "belief" and not ALGOS[algo]["aux"]:
         raise ValueError(f"--search-space belief: {algo} has no belief loss; use a belief preset (bepal, bepal_graph)")
+
+
+def sample_params(trial: optuna.Trial, algo: str, env_id: str, space: str = "all") -> dict[str, Any]:
+    """Raw values for ``algo`` (a preset of :data:`bepal_zoo.utils.ALGOS`) on ``env_id`` over ``space``."""
+    if algo not in ALGOS:
+        raise choice_error("algo", algo, ALGOS)
+    check_search_space(algo, space)
     params = sample_rl_params(trial) if space == "all" else {}
     if space == "all" and ALGOS[algo]["policy"] == "MAGICPolicy":
         params.update(sample_graph_params(trial))

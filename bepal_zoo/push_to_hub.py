@@ -35,7 +35,7 @@ from bepal_zoo.utils import (
     env_id_type,
     exit_with_error,
     find_run,
-    import_env_packages,
+    parse_command_line,
     model_path,
     positive_int,
     run_env_kwargs,
@@ -121,9 +121,7 @@ def upload(folder: str, repo: str, env: str, message: str, private: bool = False
 
 def push_to_hub(argv: list[str] | None = None) -> str:
     """Run ``python -m bepal_zoo.push_to_hub`` with ``argv``; returns the repo's URL or the ``--local-repo`` path."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    import_env_packages(argv)  # before the parser checks --env: they register env ids
-    args = build_parser().parse_args(argv)
+    args = parse_command_line(build_parser, argv)
     if args.n_envs < 0:
         raise ValueError(f"--n-envs must be >= 0 (0: one game per episode), got {args.n_envs}")
     args.n_envs = args.n_envs or min(args.n_episodes, 64)

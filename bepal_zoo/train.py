@@ -28,7 +28,7 @@ from bepal_zoo.utils import (
     PROTOCOLS,
     add_env_packages_argument,
     env_id_type,
-    import_env_packages,
+    parse_command_line,
     parse_key_values,
     positive_int,
     torch_device,
@@ -126,8 +126,7 @@ def train(argv: list[str] | None = None) -> str:
     an error while training is raised as it is.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
-    import_env_packages(argv)  # before the parser checks --env: they register env ids
-    args = build_parser().parse_args(argv)
+    args = parse_command_line(build_parser, argv)
     joined = distributed.init_distributed()  # under torchrun: one of several data-parallel workers
     try:
         with settings_errors():

@@ -41,8 +41,7 @@ from bepal_envs.core import choice_error
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
 from bepal_zoo.common.callbacks import TeamEvalCallback
-from bepal_zoo.hyperparams_opt import convert_params, sample_params
-from bepal_zoo.utils import ALGOS
+from bepal_zoo.hyperparams_opt import check_search_space, convert_params, sample_params
 
 SAMPLERS = ("tpe", "random", "cmaes")
 PRUNERS = ("median", "halving", "none")
@@ -230,11 +229,8 @@ class Tuner:
                 f"--study-name {self.study_name!r}: use letters, digits and _ . = - (it names the report's files)"
             )
         check_storage_url(self.args.storage)
-        space = getattr(self.args, "search_space", "all")
-        if space == "belief" and not ALGOS[manager.algo]["aux"]:  # every trial would fail, and the study "succeed"
-            raise ValueError(
-                f"--search-space belief: {manager.algo} has no belief loss; use a belief preset (bepal, bepal_graph)"
-            )
+        # before any trial: a space the preset cannot take would fail every trial, and the study "succeed"
+        check_search_space(manager.algo, getattr(self.args, "search_space", "all"))
 
     def create_study(self) -> optuna.Study:
         args, seed = self.args, self.manager.seed

@@ -333,6 +333,14 @@ def import_env_packages(argv: list[str]) -> None:
             raise SystemExit(f"error: --env-packages {module}: {error}") from None
 
 
+def parse_command_line(build_parser: Callable[[], argparse.ArgumentParser], argv: list[str] | None) -> argparse.Namespace:
+    """A command's arguments (``sys.argv[1:]`` where ``argv`` is None), after importing its ``--env-packages``:
+    they register the env ids that ``--env`` is checked against."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    import_env_packages(argv)
+    return build_parser().parse_args(argv)
+
+
 def parse_key_values(items: list[str], option: str = "--hyperparams") -> dict[str, Any]:
     """``["n_envs:32", "policy_kwargs:{hidden_size: 128}"]`` -> dict, values read with ``yaml.safe_load``.
 

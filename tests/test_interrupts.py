@@ -92,11 +92,11 @@ def test_a_resume_puts_back_the_best_model_of_its_checkpoint(tmp_path):
     fake_model(os.path.join(folder, "new.zip"), 1920)
     os.replace(os.path.join(folder, "new.zip"), best)  # a better model after the checkpoint, then a kill
     assert run_folder.model_timesteps(best) == 1920
-    assert run_folder.roll_back_best(folder, checkpoint) is None
+    assert run_folder.roll_back_best(folder, (1280, checkpoint)) is None
     assert run_folder.model_timesteps(best) == 640  # the best of the evaluations the resume keeps
     os.remove(run_folder.best_snapshot(checkpoint))  # a folder from before snapshots: a later best is dropped
     fake_model(best, 1920)
-    assert "removed" in run_folder.roll_back_best(folder, checkpoint) and not os.path.exists(best)
+    assert "removed" in run_folder.roll_back_best(folder, (1280, checkpoint)) and not os.path.exists(best)
 
 
 def best_model_matches_the_evaluations(folder):

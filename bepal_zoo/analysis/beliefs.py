@@ -18,13 +18,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from typing import Any
 
 import numpy as np
 
 from bepal_zoo.analysis.decoding import DecodedEpisode, load_run, play_and_decode
-from bepal_zoo.utils import add_env_packages_argument, add_run_arguments, exit_with_error, import_env_packages, write_gif
+from bepal_zoo.utils import add_env_packages_argument, add_run_arguments, exit_with_error, parse_command_line, write_gif
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -160,9 +159,7 @@ def beliefs(argv: list[str] | None = None) -> dict[str, Any]:
 
     :return: ``{"episode": the DecodedEpisode, "errors": agent K's per-step error (T,), "paths": PNGs, then the GIF}``
     """
-    argv = list(sys.argv[1:] if argv is None else argv)
-    import_env_packages(argv)  # before the parser checks --env: they register env ids
-    args = build_parser().parse_args(argv)
+    args = parse_command_line(build_parser, argv)
     model, env = load_run(args, n_envs=1)
     try:
         if not env.game.has_belief_grid:

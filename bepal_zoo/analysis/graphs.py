@@ -28,7 +28,7 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.comm import MAGICComm
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.plots import markdown_table
-from bepal_zoo.utils import add_env_packages_argument, env_id_type, exit_with_error, import_env_packages, parse_key_values
+from bepal_zoo.utils import add_env_packages_argument, env_id_type, exit_with_error, parse_command_line, parse_key_values
 
 
 @dataclass
@@ -127,9 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> None:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    import_env_packages(argv)  # before the parser checks --env: they register env ids
-    args = build_parser().parse_args(argv)
+    args = parse_command_line(build_parser, argv)
     env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
     missing = [path for path in args.models if not os.path.isfile(path)]
     if missing:

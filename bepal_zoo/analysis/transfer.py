@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import csv
 import os
-import sys
 from dataclasses import fields
 from typing import Any, cast
 
@@ -39,7 +38,7 @@ from bepal_zoo.utils import (
     env_id_type,
     exit_with_error,
     find_run,
-    import_env_packages,
+    parse_command_line,
     model_path,
     positive_int,
     run_env_kwargs,
@@ -143,9 +142,7 @@ def write_csv(scores: Results, train_env: str, path: str) -> None:
 
 def transfer(argv: list[str] | None = None) -> Results:
     """Run ``python -m bepal_zoo.analysis.transfer`` with ``argv``: per-episode ``r``, ``l`` and metrics."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    import_env_packages(argv)  # before the parser checks --env: they register env ids
-    args = build_parser().parse_args(argv)
+    args = parse_command_line(build_parser, argv)
     scores = transfer_scores(args)
     mode = "greedy" if args.deterministic else "sampled"
     caption = (

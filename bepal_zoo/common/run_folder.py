@@ -91,6 +91,12 @@ def compact_model(source: str, target: str) -> None:
                 zout.writestr(item, zin.read(item.filename))
 
 
+def atomic_copy(source: str, target: str) -> None:
+    """Copy ``source`` to ``target`` through a temporary file (a kill leaves the old ``target`` or the new one)."""
+    with open(source, "rb") as file_in, atomic_open(target) as file_out:
+        file_out.write(file_in.read())
+
+
 def atomic_savez(path: str, **arrays: np.ndarray) -> None:
     with atomic_open(path) as file:
         np.savez(file, **arrays)  # type: ignore[arg-type]
@@ -147,29 +153,22 @@ def snapshot_best(folder: str, checkpoint: str) -> None:
     try:
         os.link(best, target)
     except OSError:
-        with open(best, "rb") as source, atomic_open(target) as file:
-            file.write(source.read())
+        atomic_copy(best, target)
 
 
-def roll_back_best(folder: str, checkpoint: str) -> str | None:
-    """Put back the best model as it was at ``checkpoint`` (the evaluations are cut back to it, so a best model
-    saved after it would be one whose score the run no longer records); returns what was done, if anything."""
-    best, snapshot = os.path.join(folder, BEST_MODEL), best_snapshot(checkpoint)
+def roll_back_best(folder: str, checkpoint: tuple[int, str]) -> str | None:
+    """Put back the best model as it was at ``checkpoint`` (``(steps, path)``: the evaluations are cut back to
+    it, so a best model saved after it would be one whose score the run no longer records); returns what was
+    done, if anything."""
+    steps, path = checkpoint
+    best, snapshot = os.path.join(folder, BEST_MODEL), best_snapshot(path)
     if os.path.isfile(snapshot):
-        with open(snapshot, "rb") as source, atomic_open(best) as file:
-            file.write(source.read())
+        atomic_copy(snapshot, best)
         return None
-    if os.path.isfile(best) and model_timesteps(best) > checkpoint_steps(checkpoint):
+    if os.path.isfile(best) and model_timesteps(best) > steps:
         os.remove(best)  # saved after the checkpoint, with nothing of the checkpoint's time to put back
         return f"{BEST_MODEL} was saved after the checkpoint the run continues from: removed"
     return None
-
-
-def checkpoint_steps(checkpoint: str) -> int:
-    match = CHECKPOINT_PATTERN.fullmatch(os.path.basename(checkpoint))
-    if match is None:
-        raise ValueError(f"{checkpoint} is not a checkpoint (rl_model_<steps>_steps.zip)")
-    return int(match.group(1))
 
 
 def model_timesteps(path: str) -> int:
