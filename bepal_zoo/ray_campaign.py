@@ -23,6 +23,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from types import ModuleType
@@ -125,7 +126,7 @@ def _trainer_start() -> None:
     """In the training process before exec: die with the task's worker, and run at normal priority where
     allowed (Ray starts workers at nice 15; a cluster started with ``RAY_worker_niceness=0`` needs no privilege)."""
     _die_with_parent()
-    signal.signal(signal.SIGINT, signal.SIG_DFL)  # a Ray worker ignores SIGINT, and an exec keeps that: undo it
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # a worker may ignore SIGINT (see train_run), and an exec keeps that
     try:
         os.nice(-os.nice(0))
     except OSError:
@@ -139,6 +140,10 @@ def train_run(argv: list[str], folder: str, cwd: str) -> tuple[int, str]:
     The training process dies with this worker (a lost node takes it along, so its lock is freed); cancelled
     (the driver stopped), the task asks it to checkpoint and stop, as a local campaign's Ctrl-C does. A run
     whose lock is held waits for it up to ``LOCK_WAIT_S``."""
+    if threading.current_thread() is threading.main_thread():
+        # ray.cancel interrupts a running task as Ctrl-C would, and Python drops that interrupt while SIGINT is
+        # ignored, as it is in every worker of a cluster started in the background (``nohup ... &``)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     deadline = time.monotonic() + LOCK_WAIT_S
     os.makedirs(folder, exist_ok=True)
@@ -200,17 +205,15 @@ def run_campaign_on_ray(
             options = {"num_cpus": job.num_threads, "max_retries": TASK_RETRIES, "retry_exceptions": False, "name": job.name}
             tasks[task.options(**options).remote(job.command()[1:], job.folder, os.getcwd())] = job
 
-        def stop(signum: int, _frame: Any) -> None:  # Ctrl-C / SIGTERM: the runs save a checkpoint and stop
-            for ref in tasks:
-                ray.cancel(ref)
-            ray.wait(list(tasks), num_returns=len(tasks), timeout=STOP_WAIT_S)
-            raise SystemExit(128 + signum)
-
-        previous = {signum: signal.signal(signum, stop) for signum in (signal.SIGTERM, signal.SIGINT)}
+        # Ctrl-C / SIGTERM: the loop below cancels the tasks, so their runs save a checkpoint and stop (the
+        # handler only notes it: an exception raised inside ray.wait does not reach this loop)
+        stopping: list[int] = []
+        signals = (signal.SIGTERM, signal.SIGINT)
+        previous = {signum: signal.signal(signum, lambda n, _: stopping.append(n)) for signum in signals}
         try:
             last_report = last_table = 0.0
             table = write_status_table(plan, states)
-            while tasks:
+            while tasks and not stopping:
                 done, _ = ray.wait(list(tasks), num_returns=1, timeout=poll_s)
                 for ref in done:
                     job = tasks.pop(ref)
@@ -226,6 +229,11 @@ def run_campaign_on_ray(
                 if report:
                     print(table, flush=True)
                     last_report = time.time()
+            if stopping:
+                for ref in tasks:
+                    ray.cancel(ref)
+                ray.wait(list(tasks), num_returns=len(tasks), timeout=STOP_WAIT_S)  # done once its run stopped
+                raise SystemExit(128 + stopping[0])
         finally:
             for signum, handler in previous.items():
                 signal.signal(signum, handler)

@@ -166,10 +166,13 @@ def train(argv: list[str] | None = None) -> str:
 def main() -> None:
     """The command: a settings error is one ``error:`` line and exit status 2, as argparse's own errors."""
 
-    def interrupt(signum: int, _frame: object) -> None:  # SIGTERM: checkpoint and stop, as Ctrl-C does
+    def interrupt(signum: int, _frame: object) -> None:  # SIGTERM or Ctrl-C: checkpoint and stop
         raise Interrupted(signum)
 
-    signal.signal(signal.SIGTERM, interrupt)
+    # SIGINT too: a process started in the background (``cmd &``) inherits it ignored, and campaigns stop
+    # their runs with it
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(signum, interrupt)
     try:
         train()
     except SettingsError as error:

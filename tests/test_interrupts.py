@@ -27,8 +27,10 @@ def train_command(folder, *extra, n=3200, save_freq=640, eval_freq=640):
     ]  # fmt: skip
 
 
-def interrupt_after_first_checkpoint(command, folder, signum, cwd=None):
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd)
+def interrupt_after_first_checkpoint(command, folder, signum, cwd=None, preexec_fn=None):
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd, preexec_fn=preexec_fn
+    )
     wait_for(lambda: run_folder.latest_checkpoint(folder) is not None)
     process.send_signal(signum)
     out, err = process.communicate(timeout=120)
@@ -49,6 +51,18 @@ def test_an_interrupted_run_folder_checkpoints_stays_unfinished_says_so_and_cont
     assert subprocess.run(train_command(folder), capture_output=True, timeout=300).returncode == 0
     assert list(np.load(os.path.join(folder, "evaluations.npz"))["timesteps"]) == list(range(640, 3201, 640))
     assert run_folder.read_status(folder)["finished"] is True
+
+
+def test_ctrl_c_checkpoints_a_run_started_in_the_background(tmp_path):
+    """``cmd &`` starts a process with SIGINT ignored (and a campaign driver started so passes that on to its
+    runs, which it stops with SIGINT): the run still checkpoints and stops."""
+    folder = str(tmp_path / "run")
+    ignore_sigint = lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)  # noqa: E731
+    command = train_command(folder, n=64000)
+    code, _, _ = interrupt_after_first_checkpoint(command, folder, signal.SIGINT, preexec_fn=ignore_sigint)
+    assert code == 130
+    status = run_folder.read_status(folder)
+    assert status["finished"] is False and run_folder.latest_checkpoint(folder)[0] == status["timesteps"]
 
 
 def test_an_interrupted_run_with_checkpoints_but_no_run_folder_is_not_finished(tmp_path):

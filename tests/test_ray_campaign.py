@@ -240,3 +240,29 @@ def test_a_local_cluster_has_the_cpus_jobs_gives_it():
         assert connected.cluster_resources()["CPU"] == 1  # --ray local --jobs 1: one run at a time
     finally:
         connected.shutdown()
+
+
+def test_a_stopped_ray_driver_started_in_the_background_leaves_its_run_checkpointed(tmp_path):
+    """SIGTERM to a ``--ray local`` driver that was started in the background (``nohup ... &``, so SIGINT is
+    ignored in it and in every Ray worker it starts): the training run checkpoints at the step it stopped at,
+    stays unfinished, and the driver exits 143. (Ray's cancel interrupts a task as Ctrl-C would; a worker
+    that ignores SIGINT used to drop it, and the run died with the cluster, losing its steps.)"""
+    plan_path = write_plan(tmp_path, [{"algo": "tarmac", "env": "pp"}], n_timesteps=640000, save_freq=640000)
+    (job,) = campaign.read_plan(plan_path).jobs
+    command = [sys.executable, "-m", "bepal_zoo.campaign", plan_path, "--ray", "local", "--jobs", "1"]
+    ignore_sigint = lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)  # noqa: E731  (what `cmd &` does)
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    out = open(tmp_path / "driver.out", "w")
+    driver = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT, preexec_fn=ignore_sigint, env=env)
+    try:
+        wait_for(lambda: run_folder.read_status(job.folder).get("timesteps", 0) > 0, timeout=240)
+        driver.send_signal(signal.SIGTERM)
+        assert driver.wait(timeout=200) == 128 + signal.SIGTERM, (tmp_path / "driver.out").read_text()[-3000:]
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+    status = run_folder.read_status(job.folder)
+    assert status["finished"] is False and 0 < status["timesteps"] < 640000
+    latest = run_folder.latest_checkpoint(job.folder)
+    assert latest is not None and latest[0] == status["timesteps"], latest  # checkpointed where it stopped
+    assert "Interrupted at" in open(os.path.join(job.folder, "train.log")).read()
