@@ -63,6 +63,7 @@ from bepal_zoo.analysis.statistics import (
     metric_digits,
 )
 from bepal_zoo.analysis.transfer import sensor_kwargs
+from bepal_zoo.cli import command_name
 
 #: the paper's Table 1: {algo: {env id: value}} (steps to capture, success rate, RWARE reward)
 PAPER_TABLE1: dict[str, dict[str, float]] = {
@@ -596,7 +597,9 @@ def write_table(out_dir: str, stem: str, markdown: list[str], header: list[str],
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("-f", "--folder", nargs="+", required=True, help="roots of run folders (<label>/<env>_<N>/)")
     parser.add_argument("--envs", nargs="+", default=None, help="only these env ids")
     parser.add_argument("--n-episodes", type=int, default=256, help="episodes of each fresh evaluation (>= 256 advised)")
@@ -655,7 +658,7 @@ def main(argv: list[str] | None = None) -> int:
             file.write(page)
         print(f"Wrote {args.output} and {out_dir}/")
     except (ValueError, FileNotFoundError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"{command_name()}: error: {error}", file=sys.stderr)
         return 2
     return 0
 

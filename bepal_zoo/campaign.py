@@ -51,6 +51,7 @@ from bepal_envs.core import choice_error
 from bepal_zoo.common import run_folder
 from bepal_zoo.common.yaml_files import read_yaml_mapping
 from bepal_zoo.utils import ALGOS, PROTOCOLS
+from bepal_zoo.cli import command_name
 
 #: folders a plan's run folders must not be written straight into
 SYSTEM_FOLDERS = (
@@ -515,7 +516,9 @@ def restore(plan: Plan) -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("plan", help="plan file (YAML), e.g. campaigns/pp.yml")
     parser.add_argument("--jobs", type=int, default=2, help="runs trained at the same time (one thread each)")
     parser.add_argument("--log-folder", default=None, help="root of the run folders (default: the plan's)")
@@ -569,7 +572,7 @@ def main(argv: list[str] | None = None) -> int:
             states = run_campaign(full, args.jobs, report_every_s=args.report_every, only=plan.jobs)
             return 1 if "failed" in states.values() else 0
     except (ValueError, FileNotFoundError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"{command_name()}: error: {error}", file=sys.stderr)
         return 2
     return 0
 

@@ -6,6 +6,7 @@ rl-baselines3-zoo's ``rl_zoo3 train|enjoy|...`` in the same way: each subcommand
 
 from __future__ import annotations
 
+import os
 import runpy
 import sys
 
@@ -28,6 +29,22 @@ COMMANDS = {
     "push-to-hub": ("bepal_zoo.push_to_hub", "upload an agent to the Hugging Face Hub"),
     "load-from-hub": ("bepal_zoo.load_from_hub", "download an agent from the Hugging Face Hub"),
 }
+
+
+def command_name(argv0: str | None = None) -> str:
+    """What a command's usage and error lines call it: ``bepal_zoo <command>``, however it was started
+    (``bepal_zoo train`` or ``python -m bepal_zoo.train``); ``bepal_zoo`` from anywhere else."""
+    argv0 = sys.argv[0] if argv0 is None else argv0
+    if argv0.startswith("bepal_zoo "):
+        return argv0
+    package = os.path.dirname(os.path.abspath(__file__))
+    path = os.path.abspath(argv0)
+    if path.startswith(package + os.sep) and path.endswith(".py"):
+        module = "bepal_zoo." + os.path.relpath(path, package)[: -len(".py")].replace(os.sep, ".")
+        for name, (command_module, _) in COMMANDS.items():
+            if command_module == module:
+                return f"bepal_zoo {name}"
+    return "bepal_zoo"
 
 
 def usage() -> str:

@@ -44,10 +44,13 @@ from bepal_zoo.utils import (
     write_gif,
     write_video,
 )
+from bepal_zoo.cli import command_name
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     add_run_arguments(parser)
     parser.add_argument("-n", "--n-timesteps", type=int, default=0, help="stop after this many steps (0: no limit)")
     parser.add_argument("--n-episodes", type=positive_int, default=10, help="episodes to play")

@@ -28,10 +28,13 @@ from bepal_zoo.hub import (
     snapshot_download,
 )
 from bepal_zoo.utils import ALGOS, get_latest_run_id, reserve_run_folder
+from bepal_zoo.cli import command_name
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
     parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help=f"one of {', '.join(list_envs())}")
     parser.add_argument("-orga", "--organization", required=True, help="Hub user or organization of the repo")

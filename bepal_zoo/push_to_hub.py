@@ -43,10 +43,13 @@ from bepal_zoo.utils import (
 from bepal_zoo.hub import NETWORK_ERRORS, HfApi, HfHubHTTPError, repo_id, run_files
 from bepal_zoo.model_card import model_card
 from bepal_zoo.utils import ALGOS
+from bepal_zoo.cli import command_name
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
     parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help=f"one of {', '.join(list_envs())}")
     parser.add_argument("-f", "--folder", default="logs", help="root of the run folders")

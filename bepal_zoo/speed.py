@@ -40,6 +40,7 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.utils import env_id_type, parse_key_values, positive_int
+from bepal_zoo.cli import command_name
 
 
 def make_model(
@@ -169,7 +170,9 @@ def distributed_training_speed(args: argparse.Namespace, env_id: str, workers: i
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument(
         "--envs", nargs="+", type=env_id_type, default=["pp-obstacles", "tj-hard"], metavar="ID", help=", ".join(list_envs())
     )

@@ -33,10 +33,13 @@ from bepal_zoo.utils import (
     positive_int,
     torch_device,
 )
+from bepal_zoo.cli import command_name
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm preset")
     parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help=f"one of {', '.join(list_envs())}")
     parser.add_argument("-n", "--n-timesteps", type=positive_int, default=None, help="override the YAML n_timesteps")
@@ -176,10 +179,10 @@ def main() -> None:
     try:
         train()
     except SettingsError as error:
-        print(f"bepal_zoo.train: error: {error}", file=sys.stderr)
+        print(f"{command_name()}: error: {error}", file=sys.stderr)
         sys.exit(2)
     except run_folder.RunLocked as error:  # another process trains this run folder: nothing to do here
-        print(f"bepal_zoo.train: {error}", file=sys.stderr)
+        print(f"{command_name()}: {error}", file=sys.stderr)
         sys.exit(run_folder.LOCKED_EXIT)
 
 

@@ -21,6 +21,7 @@ from bepal_envs import ENV_SPECS, get_spec, list_envs
 from bepal_envs.core import choice_error
 from bepal_envs.registry import env_family
 from bepal_zoo.bepal.bepal import BEPAL
+from bepal_zoo.cli import command_name
 from bepal_zoo.common import run_folder, safe_load
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.yaml_files import read_yaml_mapping
@@ -330,7 +331,7 @@ def import_env_packages(argv: list[str]) -> None:
         try:
             importlib.import_module(module)
         except ImportError as error:
-            raise SystemExit(f"error: --env-packages {module}: {error}") from None
+            raise SystemExit(f"{command_name()}: error: --env-packages {module}: {error}") from None
 
 
 def parse_command_line(build_parser: Callable[[], argparse.ArgumentParser], argv: list[str] | None) -> argparse.Namespace:
@@ -357,8 +358,9 @@ def parse_key_values(items: list[str], option: str = "--hyperparams") -> dict[st
 
 # ----------------------------------------------------------------------------------- command-line types
 def exit_with_error(error: object) -> NoReturn:
-    """End a command as argparse ends one on a bad argument: one ``error:`` line on stderr, exit status 2."""
-    print(f"error: {error}", file=sys.stderr)
+    """End a command as argparse ends one on a bad argument: one ``bepal_zoo <command>: error:`` line on
+    stderr, exit status 2."""
+    print(f"{command_name()}: error: {error}", file=sys.stderr)
     raise SystemExit(2)
 
 

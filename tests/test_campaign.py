@@ -241,7 +241,7 @@ def test_a_run_whose_lock_another_process_holds_is_left_to_it_never_failed(tmp_p
         assert campaign.run_campaign(plan, poll_s=0.01) == {}
         trained = subprocess.run(job.command(), capture_output=True, text=True, timeout=300)
         assert trained.returncode == run_folder.LOCKED_EXIT, trained.stderr
-        expected = f"bepal_zoo.train: Run {job.folder} is being trained by another process"
+        expected = f"bepal_zoo train: Run {job.folder} is being trained by another process"
         assert trained.stderr.strip().splitlines() == [expected]
         states: dict[str, str] = {}
         campaign.report_end(job, trained.returncode, states)

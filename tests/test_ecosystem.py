@@ -113,6 +113,37 @@ def test_the_console_command_runs_each_module_as_python_dash_m(capsys, monkeypat
     assert os.path.isfile(script) or shutil.which("bepal_zoo"), "pip install -e . installs the bepal_zoo script"
 
 
+def test_every_command_names_itself_one_way_however_it_was_started():
+    import importlib.util
+
+    for name, (module, _) in cli.COMMANDS.items():
+        path = importlib.util.find_spec(module).origin  # sys.argv[0] under python -m <module>
+        assert cli.command_name(path) == f"bepal_zoo {name}"
+        assert cli.command_name(f"bepal_zoo {name}") == f"bepal_zoo {name}"  # through the console command
+    assert cli.command_name("/usr/bin/pytest") == "bepal_zoo"
+
+
+@pytest.mark.parametrize(
+    "argv, prefix",
+    [
+        (["-m", "bepal_zoo.train", "--algo", "nope", "--env", "pp"], "bepal_zoo train: error: argument --algo"),
+        (["-m", "bepal_zoo.train", "--algo", "bepal", "--env", "pp", "--hyperparams", "gamma:2"], "bepal_zoo train: error: "),
+        (["-m", "bepal_zoo.campaign", "no-such-plan.yml"], "bepal_zoo campaign: error: "),
+        (["-m", "bepal_zoo.cli", "enjoy", "--algo", "bepal", "--env", "pp", "-f", "nowhere"], "bepal_zoo enjoy: error: "),
+    ],
+)
+def test_an_error_is_one_line_with_one_prefix(tmp_path, argv, prefix):
+    result = subprocess.run([sys.executable, *argv], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1].startswith(prefix), result.stderr
+
+
+def test_the_console_command_lists_its_commands_without_loading_torch():
+    code = "import sys; from bepal_zoo import cli; cli.main(['--help']); print('torch' in sys.modules)"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.stdout.strip().splitlines()[-1] == "False" and "commands:" in result.stdout
+
+
 def test_enjoy_finds_the_zoo_of_the_checkout_from_another_directory(tmp_path):
     command = [sys.executable, "-m", "bepal_zoo.cli", "enjoy", "--algo", "bepal", "--env", "pp", "--no-render"]
     command += ["--n-episodes", "2", "--n-envs", "2"]

@@ -121,13 +121,13 @@ def test_a_batch_larger_than_the_rollout_or_an_uneven_one_is_warned():
     ],
 )
 def test_train_prints_a_bad_setting_as_one_error_line(tmp_path, monkeypatch, capsys, flags, message):
-    argv = ["train", "--algo", "tarmac", "--env", "pp", "-n", "640", "-f", str(tmp_path), "--seed", "1"]
+    argv = [train_module.__file__, "--algo", "tarmac", "--env", "pp", "-n", "640", "-f", str(tmp_path), "--seed", "1"]
     monkeypatch.setattr(sys, "argv", [*argv, "--n-envs", "8", *flags])
     with pytest.raises(SystemExit) as exit_:
         train_module.main()
     assert exit_.value.code == 2
     lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("bepal_zoo.train: error: ") and message in lines[0], lines
+    assert len(lines) == 1 and lines[0].startswith("bepal_zoo train: error: ") and message in lines[0], lines
     assert not list(tmp_path.rglob("*.zip"))
 
 

@@ -178,7 +178,8 @@ def test_the_ray_path_refuses_a_cluster_that_is_not_there(tmp_path, capsys):
     start = time.time()
     assert campaign.main([plan_path, "--ray", f"127.0.0.1:{free_port()}"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: --ray 127.0.0.1:") and "ray start --head" in err and len(err.strip().splitlines()) == 1
+    assert err.startswith("bepal_zoo: error: --ray 127.0.0.1:") and "ray start --head" in err
+    assert len(err.strip().splitlines()) == 1
     assert time.time() - start < 120
 
 

@@ -30,6 +30,7 @@ import numpy as np
 from bepal_envs import get_spec
 from bepal_zoo.benchmark_table import SCORES_COLUMNS, find_runs
 from bepal_zoo.common.run_folder import atomic_open, load_evaluations
+from bepal_zoo.cli import command_name
 
 #: scores.csv's columns, and how the score was taken (two_by_two names it in its header)
 COLUMNS = (*SCORES_COLUMNS, "scoring")
@@ -73,7 +74,9 @@ def budget_rows(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("-f", "--folders", nargs="+", required=True, help="roots of run folders (<label>/<env>_<seed>/)")
     parser.add_argument("--steps", type=int, required=True, help="the budget in env-steps, e.g. 1000000")
     parser.add_argument("--envs", nargs="+", default=None, help="env ids (default: every env with finished runs)")
@@ -92,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
             writer.writeheader()
             writer.writerows(rows)
     except (ValueError, FileNotFoundError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"{command_name()}: error: {error}", file=sys.stderr)
         return 2
     print(f"Wrote {len(rows)} runs' scores at {args.steps:,} env-steps to {args.output}")
     return 0

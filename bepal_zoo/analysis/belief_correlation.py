@@ -27,10 +27,13 @@ import numpy as np
 from bepal_envs import get_spec
 from bepal_zoo.analysis.decoding import load_run, play_and_decode
 from bepal_zoo.utils import add_run_arguments, exit_with_error, positive_int
+from bepal_zoo.cli import command_name
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     add_run_arguments(parser)
     parser.add_argument("--n-episodes", type=int, default=200, help="episodes (points of the scatter plot)")
     parser.add_argument("--n-envs", type=positive_int, default=50, help="games played at once")

@@ -24,10 +24,13 @@ import numpy as np
 
 from bepal_zoo.analysis.decoding import DecodedEpisode, load_run, play_and_decode
 from bepal_zoo.utils import add_env_packages_argument, add_run_arguments, exit_with_error, parse_command_line, write_gif
+from bepal_zoo.cli import command_name
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     add_run_arguments(parser)
     parser.add_argument("--agent", type=int, default=0, help="the agent K whose beliefs are drawn (0-based)")
     parser.add_argument("--steps", type=int, default=0, help="draw the first T steps (0: the whole episode)")

@@ -29,6 +29,7 @@ from bepal_zoo.common.comm import MAGICComm
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.plots import markdown_table
 from bepal_zoo.utils import add_env_packages_argument, env_id_type, exit_with_error, parse_command_line, parse_key_values
+from bepal_zoo.cli import command_name
 
 
 @dataclass
@@ -111,7 +112,9 @@ def graph_stats(model: BEPAL, env: Any, n_episodes: int) -> GraphStats:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help="a Predator-Prey env id")
     parser.add_argument("--models", nargs="+", required=True, help="model zip files (e.g. a run's checkpoints)")
     parser.add_argument(

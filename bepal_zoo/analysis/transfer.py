@@ -45,13 +45,16 @@ from bepal_zoo.utils import (
 )
 from bepal_zoo.plots import ALGO_LABELS, markdown_table
 from bepal_zoo.utils import ALGOS, parse_key_values
+from bepal_zoo.cli import command_name
 
 #: ``{algo: {eval env: {"r": team returns, "l": lengths, <metric>: values}}}``, per episode
 Results = dict[str, dict[str, dict[str, np.ndarray]]]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--algo", nargs="+", action="extend", required=True, choices=list(ALGOS), help="one row each")
     parser.add_argument("--train-env", required=True, type=env_id_type, metavar="ENV", help="the env the models trained on")
     envs = ", ".join(list_envs())

@@ -39,6 +39,7 @@ from bepal_zoo.analysis.statistics import (
     metric_digits,
 )
 from bepal_zoo.common.run_folder import atomic_open
+from bepal_zoo.cli import command_name
 
 
 def read_scores(path: str, mode: str = "stochastic") -> dict[tuple[str, str], np.ndarray]:
@@ -154,7 +155,9 @@ def _known(scores: dict[tuple[str, str], Any]) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("scores", help="a scores.csv written by bepal_zoo.benchmark_table or bepal_zoo.analysis.at_budget")
     parser.add_argument("--cells", nargs=4, required=True, metavar="LABEL", help="A B C D (see above)")
     parser.add_argument("--rows", nargs=2, default=None, metavar="NAME", help="the two methods' names (default: A, B)")
@@ -199,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             print(text)
     except (ValueError, FileNotFoundError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"{command_name()}: error: {error}", file=sys.stderr)
         return 2
     return 0
 

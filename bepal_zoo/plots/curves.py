@@ -23,6 +23,7 @@ from bepal_envs import get_spec
 from bepal_zoo.plots import ALGO_LABELS
 from bepal_zoo.plots.learning_curves import align, eval_runs
 from bepal_zoo.utils import exit_with_error
+from bepal_zoo.cli import command_name
 
 
 def env_key(env_id: str, key: str | None = None) -> tuple[str, bool | None]:
@@ -92,7 +93,9 @@ def plot_panels(
 
 def main(argv: list[str] | None = None) -> list[str]:
     """Run ``python -m bepal_zoo.plots.curves`` with ``argv``; returns the written PNG and PDF paths."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("-f", "--log-folder", default="logs", help="root of the run folders")
     parser.add_argument("--algos", nargs="+", required=True, help="algorithm folders, e.g. bepal tarmac")
     parser.add_argument("--envs", nargs="+", required=True, help="env ids, one panel each")

@@ -22,6 +22,7 @@ import sys
 import numpy as np
 
 from bepal_zoo.utils import env_id_type, exit_with_error, run_folders
+from bepal_zoo.cli import command_name
 
 
 def eval_runs(log_folder: str, algo: str, env_id: str, key: str) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -118,7 +119,9 @@ def plot(
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument(
         "-f", "--log-folder", nargs="+", default=["logs"], help="run roots; each algo is read from the first that has it"
     )

@@ -15,6 +15,7 @@ import yaml
 from bepal_envs import get_spec
 from bepal_zoo.plots.learning_curves import read_curve
 from bepal_zoo.utils import env_id_type, exit_with_error, run_folders
+from bepal_zoo.cli import command_name
 
 
 def wall_time(folder: str) -> float:
@@ -60,7 +61,9 @@ def summary_rows(log_folder: str, algos: list[str], env_id: str, key: str, lower
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("-f", "--log-folder", default="logs")
     parser.add_argument("--algos", nargs="+", required=True)
     parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV")

@@ -24,6 +24,7 @@ from bepal_zoo.plots import ALGO_LABELS, markdown_table
 from bepal_zoo.plots.curves import env_key
 from bepal_zoo.plots.learning_curves import eval_runs
 from bepal_zoo.utils import label_pair
+from bepal_zoo.cli import command_name
 
 MISSING = "n/a"
 
@@ -85,7 +86,9 @@ def cells(rows: list[list[float | None]], names: list[str], digits: int) -> list
 
 def main(argv: list[str] | None = None) -> str:
     """Run ``python -m bepal_zoo.plots.table`` with ``argv``; returns the Markdown table."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("-f", "--log-folder", default="logs", help="root of the run folders")
     parser.add_argument("--envs", nargs="+", required=True, help="env ids, one column each")
     parser.add_argument(
