@@ -61,9 +61,11 @@ from bepal_zoo.analysis.statistics import (
     interval_estimates,
     iqm_curve,
     metric_digits,
+    require_rliable,
 )
 from bepal_zoo.analysis.transfer import sensor_kwargs
 from bepal_zoo.cli import command_name
+from bepal_zoo.common.extras import pyplot
 
 #: the paper's Table 1: {algo: {env id: value}} (steps to capture, success rate, RWARE reward)
 PAPER_TABLE1: dict[str, dict[str, float]] = {
@@ -471,10 +473,7 @@ def _unique_steps(steps: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np
 
 def plot_curves(cells: list[Cell], path: str, reps: int) -> None:
     """Figure 2 style: per env, each label's IQM over seeds of every evaluation, 95 % bootstrap band."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from bepal_zoo.plots.curves import steps_label
     from bepal_zoo.plots.learning_curves import read_curve
@@ -498,7 +497,7 @@ def plot_curves(cells: list[Cell], path: str, reps: int) -> None:
         ax.set_title(env)
         ax.set_xlabel("env-steps")
         ax.set_ylabel(metric.replace("_", " "))
-        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: steps_label(x)))
+        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: steps_label(x)))
         ax.legend(fontsize=8)
     figure.suptitle("Training evaluations: IQM over seeds, 95 % bootstrap band", fontsize=9)
     figure.tight_layout()
@@ -647,6 +646,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--alpha must be between 0 and 1, got {args.alpha}")
         for env in [*(args.envs or []), *([args.transfer_from] if args.transfer_from else []), *args.transfer_to]:
             get_spec(env)
+        pyplot("bepal_zoo benchmark-table")  # and rliable, both before the evaluations
+        require_rliable()
         set_num_threads(args.num_threads)
         runs = find_runs(args.folder, args.envs)
         if not runs:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import os
 
+from bepal_zoo.common.extras import missing_extra
+
 try:
     import httpx2  # huggingface_hub's HTTP client
     from huggingface_hub import EvalResult, HfApi, ModelCardData, constants, snapshot_download
@@ -22,7 +24,7 @@ try:
     )
     from huggingface_hub.utils import validate_repo_id
 except ImportError as error:
-    raise ImportError(f"The Hub commands need huggingface_hub ({error}): pip install -e '.[hub]'") from error
+    raise missing_extra("the Hub", "hub", error) from None
 
 __all__ = [
     "NETWORK_ERRORS",

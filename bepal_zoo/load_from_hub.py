@@ -19,14 +19,21 @@ import sys
 
 from bepal_envs import list_envs
 from bepal_zoo.utils import DEFAULT_FOLDER, env_id_type, exit_with_error
-from bepal_zoo.hub import (
-    LocalEntryNotFoundError,
-    RepositoryNotFoundError,
-    RevisionNotFoundError,
-    hub_repos,
-    repo_id,
-    snapshot_download,
-)
+from bepal_zoo.common.extras import MissingExtra
+
+try:
+    from bepal_zoo.hub import (
+        LocalEntryNotFoundError,
+        RepositoryNotFoundError,
+        RevisionNotFoundError,
+        hub_repos,
+        repo_id,
+        snapshot_download,
+    )
+except MissingExtra as missing:  # huggingface_hub is an extra: one error line, as for a bad setting
+    if __name__ == "__main__":
+        exit_with_error(missing)
+    raise
 from bepal_zoo.utils import ALGOS, get_latest_run_id, reserve_run_folder
 from bepal_zoo.cli import command_name
 

@@ -40,7 +40,14 @@ from bepal_zoo.utils import (
     positive_int,
     run_env_kwargs,
 )
-from bepal_zoo.hub import NETWORK_ERRORS, HfApi, HfHubHTTPError, repo_id, run_files
+from bepal_zoo.common.extras import MissingExtra
+
+try:
+    from bepal_zoo.hub import NETWORK_ERRORS, HfApi, HfHubHTTPError, repo_id, run_files
+except MissingExtra as missing:  # huggingface_hub is an extra: one error line, as for a bad setting
+    if __name__ == "__main__":
+        exit_with_error(missing)
+    raise
 from bepal_zoo.model_card import model_card
 from bepal_zoo.utils import ALGOS
 from bepal_zoo.cli import command_name

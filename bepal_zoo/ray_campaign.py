@@ -32,6 +32,7 @@ from typing import Any
 from bepal_zoo.campaign import TABLE_EVERY_S, Job, Plan, _die_with_parent, job_progress, report_end, restore, trainer_elsewhere
 from bepal_zoo.campaign import write_status_table
 from bepal_zoo.common import run_folder
+from bepal_zoo.common.extras import require
 
 #: times Ray runs a task again after its worker or node is lost (a run that fails by itself is not retried)
 TASK_RETRIES = 3
@@ -40,15 +41,9 @@ LOCK_WAIT_S = 300.0
 #: how long an interrupted driver waits for its runs to save their checkpoints
 STOP_WAIT_S = 120.0
 
-INSTALL_HINT = "pip install 'bepal_zoo[ray]' (in a checkout: pip install -c constraints.txt -e '.[ray]')"
-
 
 def import_ray() -> ModuleType:
-    try:
-        import ray
-    except ImportError:
-        raise ValueError(f"--ray needs Ray, which is not installed: {INSTALL_HINT}") from None
-    return ray
+    return require("ray", "ray", "--ray")
 
 
 def connect(address: str, local_cpus: int | None = None) -> ModuleType:

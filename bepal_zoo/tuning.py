@@ -42,6 +42,7 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
 from bepal_zoo.common.callbacks import TeamEvalCallback
 from bepal_zoo.hyperparams_opt import check_search_space, convert_params, sample_params
+from bepal_zoo.common.extras import pyplot
 
 SAMPLERS = ("tpe", "random", "cmaes")
 PRUNERS = ("median", "halving", "none")
@@ -365,10 +366,7 @@ def trial_hyperparams(storage: str, study_name: str, trial_id: int) -> dict[str,
 
 def save_plots(study: optuna.Study, prefix: str) -> list[str]:
     """Optimisation history and parameter importances as PNG files (matplotlib backend of Optuna)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from optuna.visualization import matplotlib as optuna_plots
 
     written = []

@@ -22,6 +22,7 @@ from bepal_envs.core import choice_error
 from bepal_envs.registry import env_family
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.cli import command_name
+from bepal_zoo.common.extras import require_simulator
 from bepal_zoo.common import run_folder, safe_load
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.yaml_files import read_yaml_mapping
@@ -365,9 +366,11 @@ def exit_with_error(error: object) -> NoReturn:
 
 
 def env_id_type(value: str) -> str:
-    """An argparse type: a registered id (or a parametric one such as ``rware-small-6ag``)."""
+    """An argparse type: a registered id (or a parametric one such as ``rware-small-6ag``) whose simulator is
+    installed."""
     try:
         get_spec(value)
+        require_simulator(value)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from error
     return value

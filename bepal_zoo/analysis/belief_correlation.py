@@ -28,6 +28,7 @@ from bepal_envs import get_spec
 from bepal_zoo.analysis.decoding import load_run, play_and_decode
 from bepal_zoo.utils import add_run_arguments, exit_with_error, positive_int
 from bepal_zoo.cli import command_name
+from bepal_zoo.common.extras import pyplot
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -71,10 +72,7 @@ def format_table(env_id: str, pearson_r: float, spearman_r: float) -> str:
 
 def scatter(errors: np.ndarray, scores: np.ndarray, metric: str, title: str, path: str) -> None:
     """Figure 5: one point per episode, belief error against the score metric."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(5.0, 4.0))
     ax.scatter(errors, scores, s=14, alpha=0.6)

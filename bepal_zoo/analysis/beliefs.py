@@ -25,6 +25,7 @@ import numpy as np
 from bepal_zoo.analysis.decoding import DecodedEpisode, load_run, play_and_decode
 from bepal_zoo.utils import add_env_packages_argument, add_run_arguments, exit_with_error, parse_command_line, write_gif
 from bepal_zoo.cli import command_name
+from bepal_zoo.common.extras import pyplot
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -134,10 +135,7 @@ def write_frames(
     episode: DecodedEpisode, agent: int, steps: int, out_dir: str, game: Any, horizon: int, fps: float
 ) -> list[str]:
     """One PNG per step and the GIF of all of them; returns the written paths (the GIF last)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from PIL import Image
 
     os.makedirs(out_dir, exist_ok=True)
@@ -163,6 +161,7 @@ def beliefs(argv: list[str] | None = None) -> dict[str, Any]:
     :return: ``{"episode": the DecodedEpisode, "errors": agent K's per-step error (T,), "paths": PNGs, then the GIF}``
     """
     args = parse_command_line(build_parser, argv)
+    pyplot("bepal_zoo beliefs")  # before the episode is played
     model, env = load_run(args, n_envs=1)
     try:
         if not env.game.has_belief_grid:

@@ -18,13 +18,20 @@ from typing import Any
 
 import numpy as np
 
+from bepal_zoo.common.extras import missing_extra
+
 
 def _rliable() -> tuple[Any, Any]:
     try:
         from rliable import library, metrics
     except ImportError as error:
-        raise ImportError(f"bepal_zoo.analysis.statistics needs rliable: pip install -e '.[benchmark]' ({error})") from error
+        raise missing_extra("scoring with bootstrap intervals", "benchmark", error) from None
     return library, metrics
+
+
+def require_rliable() -> None:
+    """Fail now, not after minutes of evaluation, where rliable is missing."""
+    _rliable()
 
 
 def metric_digits(metric: str) -> int:

@@ -24,6 +24,7 @@ from bepal_zoo.plots import ALGO_LABELS
 from bepal_zoo.plots.learning_curves import align, eval_runs
 from bepal_zoo.utils import exit_with_error
 from bepal_zoo.cli import command_name
+from bepal_zoo.common.extras import pyplot
 
 
 def env_key(env_id: str, key: str | None = None) -> tuple[str, bool | None]:
@@ -51,11 +52,7 @@ def plot_panels(
 
     :param algos: the order of the colours (default: as the algorithms first appear), the same in every panel
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import matplotlib.ticker
+    plt = pyplot()
 
     algos = algos or list(dict.fromkeys(algo for runs in curves.values() for algo in runs))
     colors = dict(zip(algos, plt.rcParams["axes.prop_cycle"].by_key()["color"] * 4, strict=False))
@@ -73,7 +70,7 @@ def plot_panels(
         direction = {True: " (higher is better)", False: " (lower is better)", None: ""}[higher_is_better]
         ax.set_title(env_id)
         ax.set_xlabel("env steps")
-        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: steps_label(x)))
+        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: steps_label(x)))
         ax.set_ylabel(key + direction)
         ax.grid(alpha=0.3)
         if runs:

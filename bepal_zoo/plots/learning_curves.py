@@ -23,6 +23,7 @@ import numpy as np
 
 from bepal_zoo.utils import env_id_type, exit_with_error, run_folders
 from bepal_zoo.cli import command_name
+from bepal_zoo.common.extras import pyplot
 
 
 def eval_runs(log_folder: str, algo: str, env_id: str, key: str) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -91,10 +92,7 @@ def plot(
     marks: list[tuple[float, str]] | None = None,
     levels: list[tuple[float, str]] | None = None,
 ) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for color, (label, runs) in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], curves.items(), strict=False):
