@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import ast
+import csv
+import glob
+import os
 import re
 from pathlib import Path
 
@@ -74,3 +77,32 @@ def test_every_relative_link_of_the_docs_resolves(path):
         if not (path.parent / file).exists():
             broken.append(target)
     assert not broken, f"{path.relative_to(ROOT)} links to missing {broken}"
+
+
+# A results page's prose quotes figures that its commands write elsewhere; quoted by hand, they go stale.
+RESULTS = os.path.join(ROOT, "docs", "results")
+INTERVAL = re.compile(r"(-?\d+\.\d+) \[(-?\d+\.\d+), (-?\d+\.\d+)\]")
+PER_SEED = re.compile(r"\((-?\d+\.\d+)(?: / (-?\d+\.\d+))+\)")
+
+
+def _generated(folder: str) -> tuple[str, set[str]]:
+    """The tables a results folder's commands wrote (``*.md`` but the README) and its scores, formatted as
+    the tables print them."""
+    tables = "".join(open(p).read() for p in glob.glob(os.path.join(folder, "*.md")) if not p.endswith("README.md"))
+    scores = set()
+    for path in glob.glob(os.path.join(folder, "scores*.csv")):
+        with open(path) as file:
+            for row in csv.DictReader(file):
+                scores.update(f"{float(row[mode]):.2f}" for mode in ("stochastic", "greedy") if row.get(mode))
+    return tables, scores
+
+
+@pytest.mark.parametrize("experiment", ["paper-protocol"])
+def test_a_results_page_quotes_only_figures_its_tables_hold(experiment):
+    folder = os.path.join(RESULTS, experiment)
+    text = open(os.path.join(folder, "README.md")).read()
+    tables, scores = _generated(folder)
+    stale = [m.group(0) for m in INTERVAL.finditer(text) if m.group(0) not in tables]
+    for group in PER_SEED.finditer(text):
+        stale += [value for value in re.findall(r"-?\d+\.\d+", group.group(0)) if value not in scores]
+    assert not stale, f"{experiment}/README.md quotes figures none of its tables or scores hold: {stale}"
