@@ -48,7 +48,7 @@ from bepal_envs import get_spec, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import check_obs, evaluate_team_policy
-from bepal_zoo.common.run_folder import atomic_open, compact_model, read_status
+from bepal_zoo.common.run_folder import atomic_open, check_writable, compact_model, read_status, unwritable
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.utils import add_env_packages_argument, parse_command_line, label_pair, run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
@@ -653,13 +653,17 @@ def main(argv: list[str] | None = None) -> int:
         if not runs:
             raise FileNotFoundError(f"No finished run (<label>/<env>_<N>/<env>.zip) under {', '.join(args.folder)}")
         out_dir = args.out_dir or os.path.dirname(os.path.abspath(args.output))
-        os.makedirs(out_dir, exist_ok=True)
+        for folder in {out_dir, os.path.dirname(os.path.abspath(args.output))}:
+            check_writable(folder)
         page = build_page(runs, args, out_dir)
         with atomic_open(args.output, "w") as file:
             file.write(page)
         print(f"Wrote {args.output} and {out_dir}/")
-    except (ValueError, FileNotFoundError) as error:
-        print(f"{command_name()}: error: {error}", file=sys.stderr)
+    except (ValueError, OSError) as error:
+        line = str(error) if isinstance(error, (ValueError, FileNotFoundError)) else unwritable(error)
+        if line is None:
+            raise
+        print(f"{command_name()}: error: {line}", file=sys.stderr)
         return 2
     return 0
 

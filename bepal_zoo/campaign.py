@@ -562,6 +562,7 @@ def main(argv: list[str] | None = None) -> int:
             for job in plan.jobs:  # copy-pasteable: quoted where a value holds spaces (flow-style hyperparams)
                 print(shlex.join(["python", *job.command()[1:]]))
         elif args.ray:
+            run_folder.check_writable(full.log_folder)
             from bepal_zoo.ray_campaign import run_campaign_on_ray  # ray is an optional extra
 
             states = run_campaign_on_ray(
@@ -569,10 +570,14 @@ def main(argv: list[str] | None = None) -> int:
             )
             return 1 if "failed" in states.values() else 0
         else:
+            run_folder.check_writable(full.log_folder)
             states = run_campaign(full, args.jobs, report_every_s=args.report_every, only=plan.jobs)
             return 1 if "failed" in states.values() else 0
-    except (ValueError, FileNotFoundError) as error:
-        print(f"{command_name()}: error: {error}", file=sys.stderr)
+    except (ValueError, OSError) as error:
+        line = str(error) if isinstance(error, (ValueError, FileNotFoundError)) else run_folder.unwritable(error)
+        if line is None:
+            raise
+        print(f"{command_name()}: error: {line}", file=sys.stderr)
         return 2
     return 0
 

@@ -184,6 +184,11 @@ def main() -> None:
     except run_folder.RunLocked as error:  # another process trains this run folder: nothing to do here
         print(f"{command_name()}: {error}", file=sys.stderr)
         sys.exit(run_folder.LOCKED_EXIT)
+    except OSError as error:  # a read-only or full folder
+        if (line := run_folder.unwritable(error)) is None:
+            raise
+        print(f"{command_name()}: error: {line}", file=sys.stderr)
+        sys.exit(2)
 
 
 if __name__ == "__main__":

@@ -401,3 +401,58 @@ def test_a_belief_search_on_a_preset_without_a_belief_loss_is_refused_before_any
     with pytest.raises(SettingsError, match="--search-space belief: tarmac has no belief loss"):
         train([*argv, "-f", str(tmp_path)])
     assert not list(tmp_path.rglob("report_*.csv"))  # no study ran
+
+
+@pytest.fixture
+def mounted(tmp_path):
+    """``mounted(options)``: a small tmpfs under tmp_path (read-only, or of a given size), where this
+    machine lets the tests mount one; unmounted after the test."""
+    folders = []
+
+    def mount(options: str) -> str:
+        folder = tmp_path / f"mount{len(folders)}"
+        folder.mkdir()
+        if subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)], capture_output=True).returncode:
+            pytest.skip("cannot mount a tmpfs here (needs root)")
+        folders.append(folder)
+        return str(folder)
+
+    yield mount
+    for folder in folders:
+        subprocess.run(["umount", "-l", str(folder)], capture_output=True)
+
+
+TRAIN_TINY = [sys.executable, "-m", "bepal_zoo.train", "--algo", "tarmac", "--env", "pp", "--seed", "1", "--verbose", "0"]
+TRAIN_TINY += ["--hyperparams", "n_envs:8", "batch_size:4", "--num-threads", "1", "--eval-episodes", "4"]
+
+
+def test_a_read_only_or_full_folder_is_one_line_and_leaves_only_whole_files(mounted, tmp_path):
+    read_only, full = mounted("ro,size=1m"), mounted("size=300k")
+    for folder, reason in ((read_only, "Read-only file system"), (full, "No space left on device")):
+        command = [*TRAIN_TINY, "-n", "1280", "--eval-freq", "640", "-f", folder]
+        result = subprocess.run(command, capture_output=True, text=True)
+        assert result.returncode == 2, result.stderr
+        (line,) = result.stderr.strip().splitlines()
+        assert line.startswith(f"bepal_zoo train: error: cannot write {folder}") and reason in line, line
+        for path, _, files in os.walk(folder):
+            assert not [f for f in files if f.endswith(".tmp")], (path, files)  # no half-written file is left
+    plan = tmp_path / "plan.yml"
+    runs = [{"algo": "tarmac", "env": "pp"}]
+    plan.write_text(yaml.safe_dump({"name": "ro", "log_folder": f"{read_only}/runs", "runs": runs}))
+    result = subprocess.run([sys.executable, "-m", "bepal_zoo.campaign", str(plan)], capture_output=True, text=True)
+    assert result.returncode == 2 and result.stderr.strip() == (
+        f"bepal_zoo campaign: error: {run_folder.unwritable(OSError(30, 'Read-only file system', f'{read_only}/runs'))}"
+    )
+
+
+def test_a_write_that_fails_names_the_file_it_was_for(tmp_path, monkeypatch):
+    def full(_fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError) as error:
+        with run_folder.atomic_open(str(tmp_path / "evaluations.npz")) as file:
+            file.write(b"x")
+    assert error.value.filename == str(tmp_path / "evaluations.npz") and os.listdir(tmp_path) == []
+    assert "cannot write " + str(tmp_path / "evaluations.npz") in run_folder.unwritable(error.value)
+    assert run_folder.unwritable(OSError(2, "No such file or directory")) is None  # not a folder that is full

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ast
 import contextlib
+import errno
 import csv
 import fcntl
 import functools
@@ -66,9 +67,11 @@ def atomic_open(path: str, mode: str = "wb") -> Iterator[IO[Any]]:
             file.flush()
             os.fsync(file.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as error:
         with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
+        if isinstance(error, OSError) and error.filename is None:
+            error.filename = path  # a failed write names no file (a full disk): name the one it was for
         raise
 
 
@@ -311,6 +314,34 @@ def check_unchanged(
 def save_code_fingerprint(folder: str, code: dict[str, str]) -> None:
     with atomic_open(os.path.join(folder, CODE_FILE), "w") as file:
         yaml.safe_dump(code, file)
+
+
+#: what writing to a folder that cannot take a file fails with: read-only, full, not ours, over quota
+UNWRITABLE = (errno.EROFS, errno.ENOSPC, errno.EACCES, errno.EDQUOT)
+
+
+def unwritable(error: BaseException) -> str | None:
+    """The one line for ``error`` where a folder could not take a file (see :data:`UNWRITABLE`), else None.
+    Every file of a run is written whole or not at all (:func:`atomic_open`), so what is there stays usable."""
+    if not isinstance(error, OSError) or error.errno not in UNWRITABLE:
+        return None
+    where = f" {error.filename}" if error.filename else ""
+    return (
+        f"cannot write{where}: {error.strerror}; what was written before is whole (a run continues from its"
+        " last checkpoint): free space or choose a folder that can be written, then run the command again"
+    )
+
+
+def check_writable(folder: str) -> None:
+    """Make ``folder`` and write a file there, or raise the OSError that writing would (before work that
+    would be lost at its end: a page's evaluations, a campaign's runs)."""
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-probe-"):
+            pass
+    except OSError as error:
+        error.filename = folder
+        raise
 
 
 #: the exit status of ``bepal_zoo.train`` when another process holds the run folder's lock (EX_TEMPFAIL):
