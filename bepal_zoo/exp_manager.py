@@ -38,7 +38,7 @@ from stable_baselines3.common.logger import Logger, make_output_format
 from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
-from bepal_zoo.common import run_folder
+from bepal_zoo.common import run_folder, safe_load
 from bepal_zoo.common.callbacks import CurriculumCallback, RunCheckpointCallback, TeamEvalCallback
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.utils import ALGOS, check_device, read_hyperparams, reserve_run_folder, split_hyperparams
@@ -187,14 +187,10 @@ class ExperimentManager:
         if load_path:
             if not os.path.isfile(load_path):
                 raise FileNotFoundError(f"--trained-agent {load_path!r} is not a file")
+            if not checkpoint:
+                self.check_trained_agent(load_path, env)
             kwargs = {k: v for k, v in model_kwargs.items() if k not in ("policy_kwargs",)}
             model = BEPAL.load(load_path, env=env, **kwargs)
-            if type(model.policy).__name__ != self.zoo["policy"]:  # a baseline must not be a relabelled other algo
-                presets = [name for name, preset in ALGOS.items() if preset["policy"] == type(model.policy).__name__]
-                raise ValueError(
-                    f"--trained-agent {load_path} holds a {type(model.policy).__name__} ({', '.join(presets)}), "
-                    f"not the {self.zoo['policy']} of --algo {self.algo}"
-                )
             if checkpoint:  # continue the run's step count, curve, log and best model from the checkpoint
                 self.resumed_from = int(model.num_timesteps)
                 run_folder.truncate_progress(os.path.join(self.save_path, "progress.csv"), self.resumed_from)
@@ -214,6 +210,26 @@ class ExperimentManager:
             )
         model.set_logger(self.make_logger())  # SB3 then ignores tensorboard_log: make_logger writes TensorBoard
         return model
+
+    def check_trained_agent(self, path: str, env: Any) -> None:
+        """Refuse ``-i`` with a model of another preset (a baseline must not be a relabelled other algo) or of
+        another env's observations, naming both, before it is loaded."""
+        data, _ = safe_load.read_data(path)
+        objects = safe_load.safe_custom_objects(data, BEPAL.policy_aliases)
+        policy, belief = objects["policy_class"].__name__, float(data.get("aux_coef", 0.0)) > 0
+        if (policy, belief) != (self.zoo["policy"], float(self.model_kwargs.get("aux_coef", 0.0)) > 0):
+            presets = [name for name, p in ALGOS.items() if (p["policy"], bool(p["aux"])) == (policy, belief)]
+            raise ValueError(
+                f"--trained-agent {path} is a {' / '.join(presets) or policy} model ({policy}, belief loss "
+                f"{'on' if belief else 'off'}), not one of --algo {self.algo}: pass --algo {presets[0] if presets else '...'}"
+            )
+        trained, wanted = objects["observation_space"].shape, env.observation_space.shape
+        if trained != wanted:
+            trained_on = run_folder.model_env(path)
+            raise ValueError(
+                f"--trained-agent {path} was trained on {trained_on or 'another env'} (observations {trained}); --env "
+                f"{self.env_id} has observations {wanted}: train on {trained_on or 'that env'}, or without -i"
+            )
 
     def make_logger(self) -> Logger:
         """CSV (+ stdout, TensorBoard) in the run folder; workers other than rank 0 log nothing."""

@@ -37,8 +37,17 @@ def test_cli_trains_and_writes_the_run_folder(tmp_path):
     # a second run gets the next id; --trained-agent continues training
     again = run(tmp_path, "-n", "640", "--eval-freq", "-1", "--trained-agent", os.path.join(folder, "pp.zip"))
     assert again.endswith("pp_2") and BEPAL.load(os.path.join(again, "pp.zip")).num_timesteps >= 3200 + 640
-    with pytest.raises(ValueError, match=r"holds a TarMACPolicy \(bepal, tarmac\), not the MAGICPolicy of --algo magic"):
-        run(tmp_path, "-n", "320", "--eval-freq", "-1", "--trained-agent", os.path.join(folder, "pp.zip"), algo="magic")
+    model_path = os.path.join(folder, "pp.zip")
+    # another preset's or env's model is refused before it is loaded, naming both
+    with pytest.raises(ValueError, match=r"is a bepal model \(TarMACPolicy, belief loss on\), not one of --algo magic"):
+        run(tmp_path, "-n", "320", "--eval-freq", "-1", "--trained-agent", model_path, algo="magic")
+    with pytest.raises(ValueError, match=r"is a bepal model .*, not one of --algo tarmac: pass --algo bepal"):
+        run(tmp_path, "-n", "320", "--eval-freq", "-1", "--trained-agent", model_path, algo="tarmac")
+    with pytest.raises(ValueError, match=r"trained on pp \(observations \(5, 38\)\); --env pp-obstacles has observations"):
+        run(tmp_path, "-n", "320", "--eval-freq", "-1", "--trained-agent", model_path, env="pp-obstacles")
+    checkpoint = os.path.join(folder, "rl_model_1600_steps.zip")  # the env of a checkpoint: its run's config
+    with pytest.raises(ValueError, match=r"trained on pp \(observations"):
+        run(tmp_path, "-n", "320", "--eval-freq", "-1", "--trained-agent", checkpoint, env="tj-easy")
 
 
 def test_tensorboard_and_progress_bar(tmp_path, monkeypatch):

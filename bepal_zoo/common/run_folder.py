@@ -332,6 +332,23 @@ def unwritable(error: BaseException) -> str | None:
     )
 
 
+def model_env(path: str) -> str | None:
+    """The env id a model file of a run folder was trained on: ``<env>.zip`` (a final model) or, for a
+    checkpoint, the run's ``<env>/config.yml`` beside it; None where neither tells."""
+    from bepal_envs import get_spec
+
+    folder, stem = os.path.split(os.path.abspath(path))
+    runs = sorted(name for name in os.listdir(folder) if os.path.isfile(os.path.join(folder, name, "config.yml")))
+    names = [stem.removesuffix(".zip"), *runs]
+    for name in names:
+        try:
+            get_spec(name)
+            return name
+        except ValueError:
+            continue
+    return None
+
+
 def check_writable(folder: str) -> None:
     """Make ``folder`` and write a file there, or raise the OSError that writing would (before work that
     would be lost at its end: a page's evaluations, a campaign's runs)."""
