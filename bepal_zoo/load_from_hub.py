@@ -85,6 +85,19 @@ def repo_files(snapshot: str) -> list[str]:
     return [name for name in files if name != "README.md"]
 
 
+def cached_file(snapshot: str, name: str) -> str:
+    """The real path of the snapshot's file ``name``: a snapshot's files are links to the blobs of its repo's
+    cache folder (``models--<org>--<name>``), and a link that leads anywhere else (a crafted cache) is refused."""
+    repo_folder = os.path.realpath(os.path.join(snapshot, os.pardir, os.pardir))
+    path = os.path.realpath(os.path.join(snapshot, *name.split("/")))
+    if not path.startswith(repo_folder + os.sep) or not os.path.isfile(path):
+        raise ValueError(
+            f"{name} of the cached snapshot {snapshot} leads to {path}, outside its repo's cache folder "
+            f"{repo_folder}: not a file the Hub downloaded; delete the cache folder and download again"
+        )
+    return path
+
+
 def run_folder(folder: str, algo: str, env: str, exp_id: int, force: bool) -> str:
     """The new run folder ``<folder>/<algo>/<env>_<N>`` (``exp_id`` 0: the next free N), created empty."""
     log_path = os.path.join(folder, algo)
@@ -114,11 +127,12 @@ def load_from_hub(argv: list[str] | None = None) -> str:
         raise FileNotFoundError(
             f"{repo} has no {args.env}.zip, so it is no bepal_zoo run of {args.env}; its models: {', '.join(models) or 'none'}"
         )
+    sources = {name: cached_file(snapshot, name) for name in files}  # all checked before anything is copied
     run = run_folder(args.folder, args.algo, args.env, args.exp_id, args.force)
-    for name in files:
+    for name, source in sources.items():
         target = os.path.join(run, *name.split("/"))
         os.makedirs(os.path.dirname(target), exist_ok=True)
-        shutil.copy(os.path.join(snapshot, *name.split("/")), target)  # follows the cache's links to its blobs
+        shutil.copyfile(source, target)
     enjoy = f"python -m bepal_zoo.enjoy --algo {args.algo} --env {args.env} -f {shlex.quote(args.folder)}"
     print(f"Saved {repo} to {run}: {', '.join(files)}")
     print(f"Play it: {enjoy} --exp-id {run.rsplit('_', 1)[1]}")

@@ -208,3 +208,20 @@ def test_errors_name_the_valid_choices(logs, hub, tmp_path, capsys):
     with pytest.raises(ValueError, match="Bad Hub repo"):
         load_from_hub(["--algo", "bepal", "--env", "pp", "-orga", "a..b", *load])
     assert not (tmp_path / "zoo").exists()  # a failed download leaves no run folder
+
+
+def test_a_crafted_cache_whose_links_lead_outside_it_is_refused(hub, tmp_path):
+    """A snapshot's files link to its repo's blobs; one that leads elsewhere (a file of this machine) would be
+    copied into the run folder: refused, naming it, and nothing is copied."""
+    cache = tmp_path / "cache"
+    commit = cache_repo(hub.local, cache, f"{ORG}/bepal-pp")
+    secret = tmp_path / "secret.txt"
+    secret.write_text("not the Hub's")
+    link = cache / f"models--{ORG}--bepal-pp" / "snapshots" / commit / "progress.csv"
+    link.unlink()
+    link.symlink_to(secret)
+    zoo = tmp_path / "zoo"
+    argv = ["--algo", "bepal", "--env", "pp", "-orga", ORG, "-f", str(zoo), "--cache-dir", str(cache)]
+    with pytest.raises(ValueError, match=r"progress.csv of the cached snapshot .* leads to .*secret.txt, outside"):
+        load_from_hub(argv)
+    assert not (zoo / "bepal").exists() or not any((zoo / "bepal").rglob("*.csv"))
