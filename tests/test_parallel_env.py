@@ -71,6 +71,16 @@ def test_bad_render_mode_names_choices():
         make_env("pp", render_mode="window")
 
 
+def test_a_step_without_every_agents_action_names_the_missing_ones():
+    env = make_env("tj-easy")  # cars outside the system are agents too: their actions are ignored, not optional
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"an action for every agent in env.agents; missing: car_1, car_4 \(the no-op"):
+        env.step({a: 0 for a in env.agents if a not in ("car_1", "car_4")})
+    with pytest.raises(ValueError, match=r"agent 'car_9'"):
+        env.step({**{a: 0 for a in env.agents}, "car_9": 0})
+    env.step({a: 0 for a in env.agents})
+
+
 def test_episode_metrics_in_final_infos():
     env = make_env("pp", max_steps=3)
     env.reset(seed=0)

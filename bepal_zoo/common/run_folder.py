@@ -43,7 +43,9 @@ STATUS_FILE, CODE_FILE, LOCK_FILE = "status.json", "code.yml", ".lock"
 
 # What shapes learning: the algorithm and policies, their networks, buffers and gradient exchange, and the
 # simulators. The settings plumbing (reading YAML, presets, schedules) is checked through what it produces,
-# the recorded settings; evaluation, logging and run-folder code may change under a running campaign.
+# the recorded settings; evaluation, logging and run-folder code may change under a running campaign, and so
+# may the envs' one-game PettingZoo face, which training never steps (NOT_LEARNING_CODE). A module that
+# leaves the fingerprint is not compared for runs that recorded it.
 _ZOO = Path(__file__).resolve().parent.parent
 _ENVS = Path(bepal_envs.__file__).resolve().parent
 _COMMON = _ZOO / "common"
@@ -52,6 +54,7 @@ LEARNING_CODE = (
     *(_COMMON / name for name in ("belief.py", "buffers.py", "comm.py", "distributed.py", "policies.py", "type_aliases.py")),
     _ENVS,
 )
+NOT_LEARNING_CODE = (_ENVS / "parallel_env.py",)
 
 
 # ----------------------------------------------------------------------------------------- atomic writes
@@ -241,7 +244,7 @@ class AppendingCSVOutputFormat(CSVOutputFormat):
 def code_fingerprint(paths: tuple[Path, ...] = LEARNING_CODE) -> dict[str, str]:
     """``{module path: hash}`` of the learning code, from its syntax tree without docstrings: comments,
     formatting and docstrings may change under a running campaign, code may not."""
-    files = sorted(f for p in paths for f in ([p] if p.is_file() else p.rglob("*.py")))
+    files = sorted(f for p in paths for f in ([p] if p.is_file() else p.rglob("*.py")) if f not in NOT_LEARNING_CODE)
     return {_module_name(f): _tree_hash(f) for f in files}
 
 

@@ -78,7 +78,13 @@ class TeamParallelEnv(ParallelEnv):
         unknown = set(actions) - set(self.possible_agents)
         if unknown:
             raise choice_error("agent", sorted(unknown)[0], self.possible_agents)
-        joint = np.array([[self._action(agent, actions.get(agent, self.game.noop_action)) for agent in self.possible_agents]])
+        missing = [agent for agent in self.agents if agent not in actions]
+        if missing:  # (a car outside the system still gets one; it is ignored)
+            raise ValueError(
+                f"step() needs an action for every agent in env.agents; missing: {', '.join(missing)} "
+                f"(the no-op action is {self.game.noop_action})"
+            )
+        joint = np.array([[self._action(agent, actions[agent]) for agent in self.possible_agents]])
         rewards, terminated = self.game.step(joint)
         self._return, self._length = self._return + float(rewards[0].sum()), self._length + 1
         truncated = bool(self.game.t[0] >= self.game.max_steps) and not bool(terminated[0])
