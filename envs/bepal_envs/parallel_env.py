@@ -1,10 +1,11 @@
 """PettingZoo ``ParallelEnv`` face of one game of a batched simulator.
 
 Every agent stays in ``agents`` until the episode ends, including Traffic Junction cars outside the
-system: they observe zeros, their actions are ignored, and ``infos[agent]["alive"]`` tells whether they
-are in play. At the end of an episode each agent's info carries the episode metrics under ``"episode"``,
-with ``r`` (the team return, the sum over agents) and ``l`` (the length) as Stable-Baselines3's Monitor
-writes them, so SuperSuit's path to SB3 (``pettingzoo_env_to_vec_env_v1``) logs episodes.
+system: they observe zeros, their actions are ignored, ``infos[agent]["alive"]`` tells whether they are in
+play and ``infos[agent]["agent_start"]`` whether a new car took the slot. At the end of an episode each
+agent's info carries the episode metrics under ``"episode"``, with ``r`` (the team return, the sum over
+agents) and ``l`` (the length) as Stable-Baselines3's Monitor writes them, so SuperSuit's path to SB3
+(``pettingzoo_env_to_vec_env_v1``) logs episodes.
 """
 
 from __future__ import annotations
@@ -61,8 +62,15 @@ class TeamParallelEnv(ParallelEnv):
         return {agent: obs[i] for i, agent in enumerate(self.possible_agents)}
 
     def _infos(self) -> dict[str, dict[str, Any]]:
-        alive = self.game.alive()[0]
-        return {agent: {"alive": bool(alive[i])} for i, agent in enumerate(self.possible_agents)}
+        """Whether each agent is in play, and where the game has agents that enter (Traffic Junction's cars),
+        ``agent_start``: a new agent took the slot this step (a recurrent policy starts it afresh)."""
+        extras = self.game.extras(belief_grid=False)
+        alive, starts = extras["alive"][0], extras.get("agent_starts")
+        infos: dict[str, dict[str, Any]] = {agent: {"alive": bool(alive[i])} for i, agent in enumerate(self.possible_agents)}
+        if starts is not None:
+            for i, agent in enumerate(self.possible_agents):
+                infos[agent]["agent_start"] = bool(starts[0, i])
+        return infos
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         if seed is not None:
