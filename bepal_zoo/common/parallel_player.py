@@ -49,8 +49,9 @@ class ParallelPlayer:
 
     def __call__(self, observations: dict[str, np.ndarray], infos: dict[str, dict] | None = None) -> dict[str, int]:
         """The actions for one step, given what ``env.reset`` or the previous ``env.step`` returned."""
-        dim = self.policy.observation_space.shape[-1]
-        obs = np.zeros((1, len(self.agents), dim), dtype=np.float32)
+        shape = self.policy.observation_space.shape  # (N, obs_dim)
+        assert shape is not None
+        obs = np.zeros((1, *shape), dtype=np.float32)
         for i, agent in enumerate(self.agents):
             if agent in observations:
                 obs[0, i] = observations[agent]
