@@ -20,6 +20,24 @@ runs:
   # the graph family in the MAGIC authors' Predator-Prey form (hyperparams/magic.yml, docs/results/graph-pp/)
   - {algo: magic, env: pp}
   - {algo: bepal_graph, env: pp}
+  # the best trial of the graph family's RL study (magic_pp_authors, trial 10: 21.06 at 1M env-steps, still
+  # falling; docs/results/graph-pp/) at the full budget against the presets above, its BEPAL twin with the same
+  # settings: does it hold at 2M with 3 seeds, at hidden 64 (faster)?
+  - algo: magic
+    env: pp
+    label: magic-tuned-rl
+    hyperparams: &graph_tuned_rl
+      learning_rate: 7.91e-4
+      ent_coef: 0.0288
+      vf_coef: 0.0121
+      n_steps: 64
+      gae_lambda: 0.98
+      n_epochs: 4
+      bptt_len: 5
+      policy_kwargs:
+        hidden_size: 64
+        comm_kwargs: {encoder_heads: 8, encoder_size: 32, second_graph: true, self_loops: false, gat_bias: true, gat_hidden: 16, gat_heads: 8}
+  - {algo: bepal_graph, env: pp, label: bepal_graph-tuned-rl, hyperparams: *graph_tuned_rl}
   - {algo: magic, env: pp-obstacles}
   - {algo: bepal_graph, env: pp-obstacles}
   - {algo: magic, env: pp-moving}
