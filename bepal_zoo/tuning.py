@@ -23,6 +23,7 @@ import os
 import random
 import re
 import socket
+import sys
 import time
 import warnings
 from collections.abc import Callable
@@ -230,6 +231,7 @@ class Tuner:
                 f"--study-name {self.study_name!r}: use letters, digits and _ . = - (it names the report's files)"
             )
         check_storage_url(self.args.storage)
+        self.interrupted: KeyboardInterrupt | None = None
         # before any trial: a space the preset cannot take would fail every trial, and the study "succeed"
         check_search_space(manager.algo, getattr(self.args, "search_space", "all"))
 
@@ -255,7 +257,13 @@ class Tuner:
         # the YAML form (optimizer names, not classes), ready for hyperparams/<algo>.yml
         trial.set_user_attr("hyperparams", yaml.safe_dump(convert_params(raw, manager.hyperparams.get("policy_kwargs"))))
         distributed.broadcast_object(raw)  # the other workers train the same trial
-        return self.run_trial(raw, trial)
+        try:
+            return self.run_trial(raw, trial)
+        except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM: this trial fails, the study stops after it
+            self.interrupted = interrupt
+            trial.set_user_attr("interrupted", True)
+            trial.study.stop()
+            return float("nan")  # what Optuna marks failed in one line (an exception it logs with its traceback)
 
     def run_trial(self, raw: dict[str, Any], trial: optuna.Trial | None) -> float:
         """Train with the sampled values ``raw``; ``trial`` None on workers other than rank 0."""
@@ -310,9 +318,20 @@ class Tuner:
                 catch=(FloatingPointError, ValueError, RuntimeError),
                 gc_after_trial=True,
             )
+        except KeyboardInterrupt as interrupt:  # between trials, or in the main thread of --n-jobs > 1
+            self.interrupted = interrupt
         finally:
             distributed.broadcast_object(None)  # the other workers stop following
         self.report(study)
+        if self.interrupted is not None:
+            done = len(study.get_trials(states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)))
+            where = f"{self.args.storage} keeps them" if self.args.storage else "it was in memory: give --storage to keep one"
+            print(
+                f"Interrupted: study {self.study_name} stopped with {done} finished trials (the running one marked "
+                f"failed); {where}, and the same command continues it",
+                file=sys.stderr,
+            )
+            raise SystemExit(getattr(self.interrupted, "exit_status", 130)) from None
         return study
 
     # ------------------------------------------------------------------------------------------ reports

@@ -172,3 +172,30 @@ def test_a_resume_without_its_curve_or_any_whole_checkpoint_is_refused_in_one_li
     refused = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
     assert "every checkpoint is damaged" in refused.stderr
+
+
+def test_an_interrupted_study_stops_in_one_line_and_keeps_its_trials(tmp_path):
+    import optuna
+
+    from bepal_zoo.tuning import make_storage
+
+    storage = str(tmp_path / "study.log")
+    command = [sys.executable, "-m", "bepal_zoo.train", "--algo", "tarmac", "--env", "pp", "-optimize", "--n-trials", "20"]
+    command += ["-n", "3200", "--n-evaluations", "2", "--storage", storage, "--study-name", "s", "-f", str(tmp_path), *TINY]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def trials():
+        if not os.path.exists(storage):
+            return []
+        return optuna.load_study(study_name="s", storage=make_storage(storage)).trials
+
+    wait_for(lambda: any(t.state == optuna.trial.TrialState.COMPLETE for t in trials()), timeout=300)
+    wait_for(lambda: trials()[-1].state == optuna.trial.TrialState.RUNNING, timeout=120)  # in the middle of one
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert err.strip().splitlines()[-1].startswith("Interrupted: study s stopped with ") and storage in err
+    states = [t.state for t in trials()]
+    assert states[-1] == optuna.trial.TrialState.FAIL and trials()[-1].user_attrs["interrupted"]
+    assert optuna.trial.TrialState.COMPLETE in states  # what finished is kept
