@@ -201,21 +201,46 @@ def fresh_evaluation(
         mode = "greedy" if deterministic else "stochastic"
         where = "" if eval_env == run.env else f" on {eval_env}"
         progress(f"{mode} evaluation of {run.folder}{where} ({n_episodes} episodes{', cached' if key in cache else ''})")
-    if key not in cache:
+
+    def play(episodes: int) -> dict[str, np.ndarray]:
         model = BEPAL.load(run.model, device="cpu")
         kwargs = sensor_kwargs(run.env, run_env_kwargs(run.folder, run.env), eval_env)
         env = make_vec_env(eval_env, min(n_envs, n_episodes), seed=seed, **kwargs)
         try:
             check_obs(model, env, f"{run.label} trained on {run.env}", eval_env)
             set_random_seed(seed)
-            results = evaluate_team_policy(cast(CommActorCriticPolicy, model.policy), env, n_episodes, deterministic)
+            results = evaluate_team_policy(cast(CommActorCriticPolicy, model.policy), env, episodes, deterministic)
         finally:
             env.close()
+        return {name: np.round(values, 5) for name, values in results.items()}
+
+    if key not in cache:
         cache = {k: v for k, v in cache.items() if not k.startswith(setting)}  # the same setting of an older model
-        cache[key] = {name: np.round(values, 5).tolist() for name, values in results.items()}
-        with atomic_open(cache_path, "w") as file:
-            json.dump(cache, file)
+        cache[key] = {name: values.tolist() for name, values in play(n_episodes).items()}
+        with atomic_open(cache_path, "w") as out:
+            json.dump(cache, out)
+    else:  # a stored evaluation is only trusted where the model replays it: each game's first episode
+        first = play(min(n_envs, n_episodes))
+        if not _in_order(first, cache[key]):
+            raise ValueError(
+                f"{cache_path}: its {eval_env} evaluation ({'greedy' if deterministic else 'sampled'}) is not what "
+                f"{run.model} plays (each game's first episode differs): delete it to play the evaluations again"
+            )
     return {name: np.asarray(values) for name, values in cache[key].items()}
+
+
+def _in_order(episodes: dict[str, np.ndarray], stored: dict[str, list[float]]) -> bool:
+    """Whether ``episodes`` are among the ``stored`` ones, in their order (an evaluation records episodes as
+    they finish, so each game's first comes in the same order among the others, however many are played)."""
+    if set(episodes) != set(stored):
+        return False
+    rows = list(zip(*(stored[name] for name in sorted(stored)), strict=True))
+    wanted = list(zip(*(episodes[name].tolist() for name in sorted(episodes)), strict=True))
+    position = 0
+    for row in rows:
+        if position < len(wanted) and np.allclose(row, wanted[position], atol=1e-5):
+            position += 1
+    return position == len(wanted)
 
 
 # ------------------------------------------------------------------------------------------ the page

@@ -49,6 +49,17 @@ def runs(tmp_path_factory):
     return root
 
 
+def spot_checks_only(monkeypatch):
+    """From here on an evaluation may only be checked (each game's first episode replayed), not played again."""
+    evaluate = benchmark_table.evaluate_team_policy
+
+    def spot_check(policy, env, n_episodes, deterministic):
+        assert n_episodes == env.num_envs, f"a stored evaluation was played again ({n_episodes} episodes)"
+        return evaluate(policy, env, n_episodes, deterministic)
+
+    monkeypatch.setattr(benchmark_table, "evaluate_team_policy", spot_check)
+
+
 def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, tmp_path, monkeypatch):
     page = tmp_path / "benchmark.md"
     argv = [
@@ -86,10 +97,7 @@ def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, t
     assert "| tarmac (2 seeds) |" in (tmp_path / "table3.md").read_text()
     assert os.path.getsize(tmp_path / "curves.png") > 5000
 
-    def no_replay(*_args, **_kwargs):
-        raise AssertionError("a cached evaluation was played again")
-
-    monkeypatch.setattr(benchmark_table, "evaluate_team_policy", no_replay)
+    spot_checks_only(monkeypatch)
     assert benchmark_table.main(argv) == 0
     assert page.read_text() == text  # the same page from the stored episodes
 
@@ -131,10 +139,7 @@ def test_a_shipped_agent_reuses_its_runs_stored_evaluations(runs, tmp_path, monk
     argv = ["-f", str(runs), "-o", str(tmp_path / "b.md"), "--n-episodes", "8", "--reps", "200"]
     assert benchmark_table.main(argv) == 0  # the runs' evaluations, stored in their folders
 
-    def no_replay(*_args, **_kwargs):
-        raise AssertionError("the compact copy of an evaluated model was played again")
-
-    monkeypatch.setattr(benchmark_table, "evaluate_team_policy", no_replay)
+    spot_checks_only(monkeypatch)  # the compact copy of an evaluated model is not played again
     assert benchmark_table.main([*argv, "--ship", str(zoo), "--min-seeds", "2"]) == 0
     assert "| bepal | pp |" in (zoo / "README.md").read_text()
 
@@ -227,6 +232,13 @@ def test_the_evaluation_cache_keeps_each_setting_and_names_a_broken_file(runs, t
     ]
     benchmark_table.fresh_evaluation(run, "pp-moving", 4, True, progress=said.append)
     assert said[-1] == f"greedy evaluation of {folder} on pp-moving (4 episodes)"
+    three_each = benchmark_table.fresh_evaluation(run, "pp", 12, False, n_envs=4)  # games play 3 episodes each
+    assert benchmark_table.fresh_evaluation(run, "pp", 12, False, n_envs=4)["r"].tolist() == three_each["r"].tolist()
+    cache = json.loads((folder / "fresh_evaluations.json").read_text())
+    forged = {key: {**value, "steps_to_capture": [1.0] * len(value["steps_to_capture"])} for key, value in cache.items()}
+    (folder / "fresh_evaluations.json").write_text(json.dumps(forged))  # scores the model never played
+    with pytest.raises(ValueError, match=r"fresh_evaluations\.json: its pp evaluation \(sampled\) is not what .* plays"):
+        benchmark_table.fresh_evaluation(run, "pp", 8, False)
     (folder / "fresh_evaluations.json").write_text("{not json")
     with pytest.raises(ValueError, match=r"fresh_evaluations\.json is not valid JSON"):
         benchmark_table.fresh_evaluation(run, "pp", 4, False)
