@@ -1,15 +1,16 @@
 """The scored zoo page, ``benchmark.md``: fresh evaluations of every finished run, statistics over seeds.
 
 python -m bepal_zoo.benchmark_table -f ~/bepal-runs/pp-zoo -o benchmark.md --out-dir docs/results/pp-zoo
-python -m bepal_zoo.benchmark_table -f docs/results/pp-zoo/runs --n-episodes 256 --transfer-from pp-obstacles
+python -m bepal_zoo.benchmark_table -f docs/results/pp-zoo/runs --n-episodes 1024 --transfer-from pp-obstacles
 
 Every finished run under ``-f`` (``<folder>/<label>/<env>_<N>/`` with the final ``<env>.zip``; the label is
 the algo unless a campaign plan named it otherwise) is played afresh on ``--n-episodes`` episodes (default
-256) of games seeded with ``--seed`` (default 1,000,000: training used the run's seed and seed + 10,000,
-so these games were never trained or evaluated on), with sampled actions, as the paper reports, and with
-greedy ones. The same games serve every run, so runs are compared on the same episodes. Results are kept
-in ``<run>/fresh_evaluations.json`` (keyed by the hash of the policy's weights and the protocol), so the page is rebuilt
-without replaying what has not changed.
+1,024: one set of 256 read about a step above 2,048 for three models) of games seeded with ``--seed``
+(default 1,000,000: training used the run's seed and seed + 10,000, so these games were never trained or
+evaluated on), with sampled actions, as the paper reports, and with greedy ones. The same games serve every
+run, so runs are compared on the same episodes. Results are kept in ``<run>/fresh_evaluations.json`` (keyed by
+the hash of the policy's weights and the protocol, and trusted only where the model replays each game's first
+episode as stored), so the page is rebuilt without replaying what has not changed.
 
 A run's score is its mean of the env's metric over the episodes; over seeds the page gives the mean and
 the interquartile mean (IQM) with 95 % stratified-bootstrap intervals (rliable; with 3 seeds the IQM
@@ -626,7 +627,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("-f", "--folder", nargs="+", required=True, help="roots of run folders (<label>/<env>_<N>/)")
     parser.add_argument("--envs", nargs="+", default=None, help="only these env ids")
-    parser.add_argument("--n-episodes", type=int, default=256, help="episodes of each fresh evaluation (>= 256 advised)")
+    parser.add_argument("--n-episodes", type=int, default=1024, help="episodes of each fresh evaluation (>= 1024 advised)")
     parser.add_argument("--seed", type=int, default=EVAL_SEED, help="seed of the evaluation games (never a training seed)")
     parser.add_argument("--reps", type=int, default=20_000, help="bootstrap replications")
     parser.add_argument("--transfer-from", default=None, help="env whose models are also played on --transfer-to (Table 3)")
