@@ -188,6 +188,7 @@ def test_sb3_evaluation_tools_work_through_the_team_reward_view():
     np.testing.assert_allclose(sorted(monitored_returns), sorted(returns), rtol=1e-5)  # VecMonitor's own sums
     normalized = VecNormalize(TeamRewardView(make_vec_env("pp", 4, seed=1)), norm_obs=False)
     assert normalized.step(np.zeros((4, 5), dtype=np.int64))[1].shape == (4,)
+    assert repr(view) == "TeamRewardView(TeamVecEnv('pp', n_envs=4, n_agents=5))"  # as SB3's warnings name it
 
     for callback in (
         # SB3 counts eval_freq in steps of the vector env (4 games each), ours in env-steps

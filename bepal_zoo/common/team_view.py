@@ -25,6 +25,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 class TeamRewardView(VecEnvWrapper):
     """The wrapped team env with ``(B,)`` team rewards (the sum over agents); observations, dones and infos as they are."""
 
+    def __repr__(self) -> str:  # SB3's warnings name the env: the team env it views, not an object address
+        return f"TeamRewardView({self.venv!r})"
+
     def reset(self) -> Any:
         return self.venv.reset()
 
