@@ -574,6 +574,8 @@ def zoo_table(zoo: str, n_episodes: int, seed: int = EVAL_SEED, cells: list[Cell
         sampled = fresh_evaluation(run, run.env, n_episodes, False, seed)[metric]
         greedy = fresh_evaluation(run, run.env, n_episodes, True, seed)[metric]
         cell = by_key.get((run.algo, run.env))
+        if cell is not None and _policy_hash(run.model) not in {_policy_hash(r.model) for r in cell.runs}:
+            cell = None  # shipped from an earlier campaign of the cell: the cell's interval is not this agent's
         interval = f"{format_interval(cell.stats['stochastic']['iqm'], d)} ({len(cell.runs)} seeds)" if cell else "-"
         lines.append(
             f"| {run.algo} | {run.env} | {format_steps(run.n_timesteps)} | {run.seed} | {metric} | "
@@ -598,7 +600,8 @@ def write_zoo_readme(zoo: str, table: list[str], n_episodes: int, seed: int) -> 
         f"Scores: {n_episodes} fresh episodes (games seeded {seed:,}, never trained on), sampled actions unless",
         "greedy; written by `python -m bepal_zoo.benchmark_table ... --ship bepal-trained-agents`.",
         "Random play never catches the prey: 40 steps (80 on pp-large). A row without an interval is a single",
-        "agent from outside the campaigns; its `<env>/command.txt` says how it was trained.",
+        "agent from outside the campaigns, or one of an earlier campaign whose cell is being retrained (not a",
+        "seed of the page's row); its `<env>/command.txt` says how it was trained.",
         "",
         *table,
         "",

@@ -132,6 +132,12 @@ def test_the_median_seed_is_shipped_and_plays_with_enjoy(runs, tmp_path):
     assert "| tarmac | pp | 0.64k |" in readme and "(2 seeds)" in readme
     results = enjoy(["--algo", "tarmac", "--env", "pp", "-f", str(zoo), "--n-episodes", "4", "--n-envs", "4", "--no-render"])
     assert len(results["steps_to_capture"]) == 4
+    # an agent that is no seed of its page row (shipped from an earlier campaign of the cell) gets no interval
+    shutil.copy(runs / "tarmac" / "pp_3" / "pp.zip", zoo / "tarmac" / "pp_1" / "pp.zip")
+    cells = benchmark_table.score_cells(benchmark_table.find_runs([str(runs)]), 8, 200)
+    table = benchmark_table.zoo_table(str(zoo), 8, cells=cells)
+    (row,) = [line for line in table if line.startswith("| tarmac | pp |")]
+    assert row.endswith("| - |"), row
 
 
 def test_a_shipped_agent_reuses_its_runs_stored_evaluations(runs, tmp_path, monkeypatch):

@@ -85,23 +85,36 @@ INTERVAL = re.compile(r"(-?\d+\.\d+) \[(-?\d+\.\d+), (-?\d+\.\d+)\]")
 PER_SEED = re.compile(r"\((-?\d+\.\d+)(?: / (-?\d+\.\d+))+\)")
 
 
-def _generated(folder: str) -> tuple[str, set[str]]:
-    """The tables a results folder's commands wrote (``*.md`` but the README) and its scores, formatted as
-    the tables print them."""
-    tables = "".join(open(p).read() for p in glob.glob(os.path.join(folder, "*.md")) if not p.endswith("README.md"))
+def _generated(folder: str, sources: tuple[str, ...] = ()) -> tuple[str, set[str]]:
+    """The tables a results folder's commands wrote (``*.md`` but the README, and the ``sources`` folders' and
+    files': the page, another experiment's tables) and their scores, formatted as the tables print them."""
+    folders = [folder, *(os.path.join(ROOT, s) for s in sources if os.path.isdir(os.path.join(ROOT, s)))]
+    pages = [p for f in folders for p in glob.glob(os.path.join(f, "*.md")) if not p.endswith("README.md")]
+    pages += [os.path.join(ROOT, s) for s in sources if s.endswith(".md")]
+    tables = "".join(open(p).read() for p in pages)
     scores = set()
-    for path in glob.glob(os.path.join(folder, "scores*.csv")):
+    for path in [p for f in folders for p in glob.glob(os.path.join(f, "scores*.csv"))]:
         with open(path) as file:
             for row in csv.DictReader(file):
                 scores.update(f"{float(row[mode]):.2f}" for mode in ("stochastic", "greedy") if row.get(mode))
+    from bepal_zoo.benchmark_table import PAPER_TABLE1  # the paper's own figures may be quoted too
+
+    scores.update(f"{value:.2f}" for cells in PAPER_TABLE1.values() for value in cells.values())
     return tables, scores
 
 
-@pytest.mark.parametrize("experiment", ["paper-protocol"])
-def test_a_results_page_quotes_only_figures_its_tables_hold(experiment):
+@pytest.mark.parametrize(
+    "experiment, sources",
+    [
+        ("paper-protocol", ()),
+        ("pp-zoo", ("benchmark.md",)),
+        ("graph-pp", ("benchmark.md", "docs/results/pp-zoo")),
+    ],
+)
+def test_a_results_page_quotes_only_figures_its_tables_hold(experiment, sources):
     folder = os.path.join(RESULTS, experiment)
     text = open(os.path.join(folder, "README.md")).read()
-    tables, scores = _generated(folder)
+    tables, scores = _generated(folder, sources)
     stale = [m.group(0) for m in INTERVAL.finditer(text) if m.group(0) not in tables]
     for group in PER_SEED.finditer(text):
         stale += [value for value in re.findall(r"-?\d+\.\d+", group.group(0)) if value not in scores]

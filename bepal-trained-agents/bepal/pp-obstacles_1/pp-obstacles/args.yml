@@ -21,11 +21,11 @@ optimize_hyperparameters: false
 progress: false
 protocol: zoo
 pruner: median
-run_folder: /root/bepal-runs/pp-zoo/bepal/pp-obstacles_3
+run_folder: /root/bepal-runs/pp-zoo/bepal/pp-obstacles_2
 sampler: tpe
 save_freq: 250000
 search_space: all
-seed: 3
+seed: 2
 storage: null
 study_name: null
 tensorboard_log: ''

@@ -18,6 +18,6 @@ n_timesteps: 2000000
 num_threads: 1
 policy_kwargs:
   hidden_size: 64
-seed: 3
+seed: 2
 vector_coef: 5.24
 vf_coef: 0.01

@@ -19,11 +19,11 @@ optimize_hyperparameters: false
 progress: false
 protocol: zoo
 pruner: median
-run_folder: /root/bepal-runs/pp-zoo/tarmac/pp_1
+run_folder: /root/bepal-runs/pp-zoo/tarmac/pp_3
 sampler: tpe
 save_freq: 250000
 search_space: all
-seed: 1
+seed: 3
 storage: null
 study_name: null
 tensorboard_log: ''

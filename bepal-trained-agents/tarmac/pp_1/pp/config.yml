@@ -13,5 +13,5 @@ n_timesteps: 2000000
 num_threads: 1
 policy_kwargs:
   hidden_size: 64
-seed: 1
+seed: 3
 vf_coef: 0.01
