@@ -170,7 +170,9 @@ def test_a_wheel_installed_outside_the_checkout_trains_with_its_hyperparams(tmp_
 
 
 # ------------------------------------------------------------------------------------------ SB3's tools
-def test_sb3_evaluation_tools_work_through_the_team_reward_view():
+def test_sb3_tools_called_the_plain_way_on_a_team_env(recwarn):
+    """SB3's evaluate_policy, VecMonitor, VecNormalize and EvalCallback on the team env itself, as SB3 users
+    call them: its step gives the team reward (B,); BEPAL trains on step_team's per-agent rewards."""
     from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewardThreshold
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
@@ -180,24 +182,29 @@ def test_sb3_evaluation_tools_work_through_the_team_reward_view():
     from bepal_zoo.common.team_view import TeamRewardView
 
     model = BEPAL("TarMACPolicy", make_vec_env("pp", 4, seed=0), n_steps=10, seed=0)
-    view = TeamRewardView(make_vec_env("pp", 4, seed=1))
-    returns, lengths = evaluate_policy(model, view, n_eval_episodes=8, return_episode_rewards=True, warn=False)
+    returns, lengths = evaluate_policy(model, make_vec_env("pp", 4, seed=1), n_eval_episodes=8, return_episode_rewards=True)
     assert len(returns) == 8 and lengths == [40] * 8 and all(-10.1 < r < 0.6 for r in returns)  # 5 x 40 x -0.05 ..
-    monitored = VecMonitor(TeamRewardView(make_vec_env("pp", 4, seed=1)))
+    monitored = VecMonitor(make_vec_env("pp", 4, seed=1))
     monitored_returns = evaluate_policy(model, monitored, n_eval_episodes=8, return_episode_rewards=True)[0]
     np.testing.assert_allclose(sorted(monitored_returns), sorted(returns), rtol=1e-5)  # VecMonitor's own sums
-    normalized = VecNormalize(TeamRewardView(make_vec_env("pp", 4, seed=1)), norm_obs=False)
+    normalized = VecNormalize(make_vec_env("pp", 4, seed=1), norm_obs=False)
     assert normalized.step(np.zeros((4, 5), dtype=np.int64))[1].shape == (4,)
-    assert repr(view) == "TeamRewardView(TeamVecEnv('pp', n_envs=4, n_agents=5))"  # as SB3's warnings name it
+    view = TeamRewardView(make_vec_env("pp", 4, seed=1))  # the former adapter still works, as a pass-through
+    assert evaluate_policy(model, view, n_eval_episodes=8, return_episode_rewards=True)[0] == returns
+    assert repr(view) == "TeamRewardView(TeamVecEnv('pp', n_envs=4, n_agents=5))"
+    with pytest.raises(ValueError, match=r"not wrapped"):  # a wrapper would not see the per-agent rewards
+        BEPAL("TarMACPolicy", VecNormalize(make_vec_env("pp", 4)), n_steps=10)
 
     for callback in (
         # SB3 counts eval_freq in steps of the vector env (4 games each), ours in env-steps
-        EvalCallback(view, eval_freq=10, n_eval_episodes=4, callback_on_new_best=StopTrainingOnRewardThreshold(-1e9)),
+        EvalCallback(make_vec_env("pp", 4, seed=1), eval_freq=10, n_eval_episodes=4,
+                     callback_on_new_best=StopTrainingOnRewardThreshold(-1e9)),
         TeamEvalCallback(make_vec_env("pp", 4, seed=1), eval_freq=40, n_eval_episodes=4, verbose=0,
                          callback_on_new_best=StopTrainingOnRewardThreshold(-1e9)),
     ):  # fmt: skip
         model.learn(4000, callback=callback)
         assert model.num_timesteps == 40, type(callback).__name__  # stopped at the first evaluation: a new best
+    assert not [w for w in recwarn if "object at 0x" in str(w.message)], [str(w.message) for w in recwarn]
 
 
 def test_supersuit_path_to_sb3_trains_ppo_on_the_parallel_env():

@@ -139,7 +139,7 @@ def test_a_goal_pays_every_agent_and_counts_as_success():
     assert env.n_agents == 1
     env.reset()
     for _ in range(40):
-        _, rewards, dones, infos = env.step(np.full((2, 1), SHOT))
+        _, rewards, dones, infos = env.step_team(np.full((2, 1), SHOT))  # each agent's reward
         if dones.all():
             break
     assert dones.all()

@@ -40,8 +40,8 @@ def test_the_env_keeps_its_rules_under_the_batched_contract():
     assert venv.get_extras()["positions"].shape == (3, 27, 2)  # the 54-value state() in rows of two
     returns = np.zeros(3)
     for step in range(25):
-        obs, rewards, dones, infos = venv.step(np.full((3, 3), step % 5))
-        returns += rewards.sum(1)
+        obs, rewards, dones, infos = venv.step(np.full((3, 3), step % 5))  # team rewards (B,)
+        returns += rewards
         assert dones.all() == (step == 24)
     assert all(info["TimeLimit.truncated"] and info["terminal_alive"].all() for info in infos)  # values bootstrap
     np.testing.assert_allclose([info["episode"]["r"] for info in infos], returns, rtol=1e-5)

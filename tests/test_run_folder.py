@@ -2,6 +2,7 @@
 
 import csv
 import os
+import re
 import socket
 
 import numpy as np
@@ -125,6 +126,21 @@ def test_a_module_that_no_longer_counts_as_learning_code_does_not_block_a_resume
         run_folder.check_unchanged(
             str(tmp_path), str(tmp_path / "none.yml"), {}, {**code, "bepal_zoo/common/policies.py": "1"}
         )
+
+
+def test_a_module_listed_as_learning_the_same_continues_a_run_and_no_other_does(tmp_path):
+    """EQUIVALENT_CODE: a run recorded under a module's earlier, equivalent version continues under this one
+    (every listed module is equivalent to what this checkout has); any other version still blocks the resume."""
+    code = run_folder.code_fingerprint()
+    for name, groups in run_folder.EQUIVALENT_CODE.items():
+        stale = f"{name}: this checkout's hash is in no group: add it where the change learns the same, else drop it"
+        assert any(code[name] in group for group in groups), stale
+        (earlier,) = [h for group in groups if code[name] in group for h in sorted(group) if h != code[name]][:1]
+        run_folder.save_code_fingerprint(str(tmp_path), {**code, name: earlier})
+        run_folder.check_unchanged(str(tmp_path), str(tmp_path / "none.yml"), {}, code)  # no error
+        run_folder.save_code_fingerprint(str(tmp_path), {**code, name: "f" * 16})
+        with pytest.raises(ValueError, match=rf"code {re.escape(name)} changed"):
+            run_folder.check_unchanged(str(tmp_path), str(tmp_path / "none.yml"), {}, code)
 
 
 def test_a_run_without_gradient_clipping_continues_from_its_checkpoint(tmp_path):

@@ -13,9 +13,16 @@ def test_team_batched_shapes(env_id, n_agents):
     venv = make_vec_env(env_id, 8, seed=0)
     obs = venv.reset()
     assert obs.shape == (8, n_agents, venv.observation_space.shape[1]) and obs.dtype == np.float32
-    obs, rewards, dones, infos = venv.step(random_actions(venv, np.random.default_rng(0)))
+    actions = random_actions(venv, np.random.default_rng(0))
+    obs, rewards, dones, infos = venv.step_team(actions)  # each agent's reward: what the learner trains on
     assert rewards.shape == (8, n_agents) and rewards.dtype == np.float32
     assert dones.shape == (8,) and len(infos) == 8
+    again = make_vec_env(env_id, 8, seed=0)
+    again.reset()
+    _, team_rewards, team_dones, _ = again.step(actions)  # SB3's step: the team reward of each game
+    assert team_rewards.shape == (8,) and team_rewards.dtype == np.float32
+    np.testing.assert_allclose(team_rewards, rewards.sum(1), rtol=1e-6)
+    np.testing.assert_array_equal(team_dones, dones)
     extras = venv.get_extras()
     assert extras["alive"].shape == (8, n_agents) and extras["positions"].shape[0] == 8
 
@@ -27,7 +34,7 @@ def test_auto_reset_episode_info_and_truncation():
     total = np.zeros(4)
     for step in range(40):
         obs, rewards, dones, infos = venv.step(random_actions(venv, rng))
-        total += rewards.sum(1)
+        total += rewards
         assert dones.all() == (step == 39)
     for i, info in enumerate(infos):
         assert info["TimeLimit.truncated"] is True

@@ -137,8 +137,10 @@ class BEPAL(OnPolicyAlgorithm):
         device: th.device | str = "cpu",
         _init_setup_model: bool = True,
     ) -> None:
-        if env is not None and (isinstance(env, str) or not hasattr(env, "get_extras")):
-            raise ValueError(f"BEPAL needs a team-batched env from bepal_envs.make_vec_env(...), got {env!r}")
+        if env is not None and (isinstance(env, str) or not hasattr(type(env), "step_team")):
+            raise ValueError(  # a wrapper would pass step_team through to the env under it, skipping itself
+                f"BEPAL needs a team-batched env from bepal_envs.make_vec_env(...), not wrapped, got {env!r}"
+            )
         super().__init__(
             policy,  # type: ignore[arg-type]
             env,  # type: ignore[arg-type]
@@ -285,7 +287,7 @@ class BEPAL(OnPolicyAlgorithm):
             if graph is not None and graph.last_adjacency is not None:  # the graph this step's actions heard
                 step_edges, step_pairs = graph_edges(graph.last_adjacency, alive)
                 edges, pairs = edges + step_edges, pairs + step_pairs
-            new_obs, rewards, dones, infos = env.step(actions)
+            new_obs, rewards, dones, infos = env.step_team(actions)  # each agent's reward (B, N)
             self.num_timesteps += env.num_envs * world_size()  # global: every worker steps as many games
             callback.update_locals(locals())
             if not callback.on_step():

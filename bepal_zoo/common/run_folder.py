@@ -55,6 +55,18 @@ LEARNING_CODE = (
     _ENVS,
 )
 NOT_LEARNING_CODE = (_ENVS / "parallel_env.py",)
+#: versions of a learning module that learn the same: a change that leaves a seeded run bit-identical
+#: (``docs/developer.md``) lists its module's old and new hash here, so the runs in progress continue
+EQUIVALENT_CODE: dict[str, tuple[frozenset[str], ...]] = {
+    # TeamVecEnv.step gives SB3's team rewards, BEPAL trains on step_team's per-agent ones (the same values)
+    "bepal_envs/vec_env.py": (frozenset({"c20ea27a6cd802b8", "994e835e2cd7f751"}),),
+    "bepal_zoo/bepal/bepal.py": (frozenset({"4e9d962bb42787ed", "590d12c8b85b28bf"}),),
+}
+
+
+def same_learning(name: str, recorded: str | None, current: str) -> bool:
+    """Whether module ``name`` recorded as ``recorded`` learns as ``current`` does (equal, or listed as equivalent)."""
+    return recorded == current or any({recorded, current} <= group for group in EQUIVALENT_CODE.get(name, ()))
 
 
 # ----------------------------------------------------------------------------------------- atomic writes
@@ -309,7 +321,8 @@ def check_unchanged(
     if os.path.isfile(code_path):
         old_code = read_yaml_mapping(code_path, "the run's code record")
         # a module that no longer counts as learning code (or was merged away) is not compared
-        problems += [f"code {name} changed" for name in sorted(code) if old_code.get(name) != code[name]]
+        changed = [name for name in sorted(code) if not same_learning(name, old_code.get(name), code[name])]
+        problems += [f"code {name} changed" for name in changed]
     if problems:
         raise ValueError(f"Run {folder} was started otherwise; refusing to continue it: {'; '.join(problems)}")
 

@@ -1,16 +1,8 @@
-"""A team-reward view of a team env, for Stable-Baselines3's own evaluation and monitoring tools.
+"""A team-reward view of a team env: kept for code written before ``TeamVecEnv.step`` gave the team reward.
 
-A :class:`~bepal_envs.vec_env.TeamVecEnv` returns per-agent rewards ``(B, N)``, which the team learner
-needs; SB3's ``evaluate_policy``, ``EvalCallback``, ``VecMonitor``, ``VecNormalize`` and the callbacks
-built on them add rewards per env slot and expect ``(B,)``. :class:`TeamRewardView` gives them the team
-reward (the sum over agents, the ``r`` of ``info["episode"]``) and passes everything else through, so
-
->>> from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewardThreshold
->>> eval_env = TeamRewardView(make_vec_env("pp", n_envs=16))
->>> stop = StopTrainingOnRewardThreshold(reward_threshold=-1.0)
->>> model.learn(100_000, callback=EvalCallback(eval_env, callback_on_new_best=stop, eval_freq=5_000))
-
-works with SB3's classes unchanged. Train on the TeamVecEnv itself: the learner needs each agent's reward.
+:class:`~bepal_envs.vec_env.TeamVecEnv` now gives Stable-Baselines3's tools the team reward ``(B,)`` itself
+(``step_team`` has each agent's); :class:`TeamRewardView` passes it through unchanged, and still sums a
+wrapped env's ``(B, N)`` rewards where one gives them.
 """
 
 from __future__ import annotations

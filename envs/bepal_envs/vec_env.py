@@ -1,8 +1,10 @@
 """TeamVecEnv: a Stable-Baselines3 ``VecEnv`` in which one slot is one whole team game.
 
-Shapes: observations ``(B, N, obs_dim)``, actions ``(B, N)``, rewards ``(B, N)``
-(per agent; the team reward is the sum), dones ``(B,)``. Finished games are reset automatically; their
-``info`` holds ``terminal_observation``, ``TimeLimit.truncated`` and ``episode`` (``r`` team return, ``l``
+Shapes: observations ``(B, N, obs_dim)``, actions ``(B, N)``, dones ``(B,)``; rewards ``(B,)`` from
+:meth:`TeamVecEnv.step`, the team reward (the sum over agents), as Stable-Baselines3's own tools
+(``evaluate_policy``, ``EvalCallback``, ``VecMonitor``, ``VecNormalize``) expect, and ``(B, N)``, each
+agent's, from :meth:`TeamVecEnv.step_team`, which the team learner trains on. Finished games are reset
+automatically; their ``info`` holds ``terminal_observation``, ``TimeLimit.truncated`` and ``episode`` (``r`` team return, ``l``
 length, plus the game's metrics). Training-only data (belief targets) travels through :meth:`get_extras`,
 never through the observation.
 
@@ -79,6 +81,12 @@ class TeamVecEnv:
         self._actions = np.asarray(actions)
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """SB3's step: the team reward ``(B,)`` of each game (:meth:`step_wait_team` has each agent's)."""
+        obs, rewards, dones, infos = self.step_wait_team()
+        return obs, rewards.sum(1), dones, infos
+
+    def step_wait_team(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """A step with each agent's reward ``(B, N)``."""
         if self._actions is None:
             raise RuntimeError("step_wait() called before step_async()")
         rewards, terminated = self.game.step(self._actions)
@@ -110,8 +118,14 @@ class TeamVecEnv:
         return obs, rewards, dones, infos
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """Observations, team rewards ``(B,)``, dones and infos, as SB3's ``VecEnv.step``."""
         self.step_async(actions)
         return self.step_wait()
+
+    def step_team(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """Observations, each agent's rewards ``(B, N)``, dones and infos: what the team learner trains on."""
+        self.step_async(actions)
+        return self.step_wait_team()
 
     def get_extras(self, belief_grid: bool = True, teacher: bool = False) -> dict[str, np.ndarray]:
         """Training-only arrays for the state the last returned observation shows.
