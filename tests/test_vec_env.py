@@ -86,3 +86,13 @@ def test_render_and_vec_env_methods():
     assert venv.get_attr("max_steps") == [20] * 4 and venv.env_is_wrapped(object) == [False] * 4
     with pytest.raises(ValueError, match="rgb_array"):
         venv.render("window")
+
+
+def test_a_bad_game_count_or_action_array_is_one_clear_error():
+    for n_envs in (1.5, True, 0):
+        with pytest.raises(ValueError, match=rf"n_envs must be an integer >= 1, got {n_envs!r}"):
+            make_vec_env("pp", n_envs)
+    venv = make_vec_env("pp", 2)
+    venv.reset()
+    with pytest.raises(ValueError, match=r"actions must be integers in \[0, 5\), got None \(dtype object\)"):
+        venv.step(np.array([[None] * 5] * 2, dtype=object))

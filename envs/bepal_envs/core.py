@@ -242,7 +242,8 @@ class BatchedGame(ABC):
             whole = np.isfinite(actions) & (actions == np.round(actions)) if actions.dtype.kind == "f" else False
             wrong = ~np.broadcast_to(whole, actions.shape)
             if wrong.any():
-                bad = actions[wrong][0].item()
+                bad = actions[wrong][0]
+                bad = bad.item() if isinstance(bad, np.generic) else bad  # an object array holds Python values
                 raise ValueError(f"actions must be integers in [0, {self.n_actions}), got {bad!r} (dtype {actions.dtype})")
         if actions.size and (actions.min() < 0 or actions.max() >= self.n_actions):
             raise ValueError(f"actions must lie in [0, {self.n_actions}), got values in [{actions.min()}, {actions.max()}]")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numbers
+
 import re
 from typing import Any, NamedTuple
 
@@ -128,6 +130,8 @@ def get_spec(env_id: str) -> EnvSpec:
 def make_game(env_id: str, n_envs: int, seed: int | None = None, **overrides: Any) -> BatchedGame:
     """The batched simulator of ``env_id`` with ``n_envs`` games; ``overrides`` replace config fields."""
     spec = get_spec(env_id)
+    if isinstance(n_envs, bool) or not isinstance(n_envs, numbers.Integral) or n_envs < 1:
+        raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
     config = build_config(spec.config, spec.defaults, overrides)
     if getattr(config, "n_workers", 1) > 1 and n_envs > 1:
         return SubprocGame(spec.game, config, n_envs, seed)
