@@ -21,12 +21,12 @@ runs:
   - {algo: magic, env: pp}
   - {algo: bepal_graph, env: pp}
   # the best trial of the graph family's RL study (magic_pp_authors, trial 10: 21.06 at 1M env-steps, still
-  # falling; docs/results/graph-pp/) at the full budget against the presets above, its BEPAL twin with the same
-  # settings: does it hold at 2M with 3 seeds, at hidden 64 (faster)?
+  # falling; docs/results/graph-pp/) at the full budget against the preset above: it did not hold (all 3 seeds
+  # behind every preset seed at 2M), so its BEPAL twin was not trained
   - algo: magic
     env: pp
     label: magic-tuned-rl
-    hyperparams: &graph_tuned_rl
+    hyperparams:
       learning_rate: 7.91e-4
       ent_coef: 0.0288
       vf_coef: 0.0121
@@ -37,7 +37,6 @@ runs:
       policy_kwargs:
         hidden_size: 64
         comm_kwargs: {encoder_heads: 8, encoder_size: 32, second_graph: true, self_loops: false, gat_bias: true, gat_hidden: 16, gat_heads: 8}
-  - {algo: bepal_graph, env: pp, label: bepal_graph-tuned-rl, hyperparams: *graph_tuned_rl}
   - {algo: magic, env: pp-obstacles}
   - {algo: bepal_graph, env: pp-obstacles}
   - {algo: magic, env: pp-moving}
