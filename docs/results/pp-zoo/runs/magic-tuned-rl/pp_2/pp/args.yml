@@ -1,0 +1,54 @@
+algo: magic
+conf_file: null
+deterministic_eval: false
+device: null
+env: pp
+env_kwargs: {}
+env_packages: []
+eval_env_kwargs: {}
+eval_episodes: 128
+eval_freq: 50000
+hyperparams:
+  bptt_len: 5
+  ent_coef: 0.0288
+  gae_lambda: 0.98
+  learning_rate: 0.000791
+  n_epochs: 4
+  n_steps: 64
+  policy_kwargs:
+    comm_kwargs:
+      encoder_heads: 8
+      encoder_size: 32
+      gat_bias: true
+      gat_heads: 8
+      gat_hidden: 16
+      second_graph: true
+      self_loops: false
+    hidden_size: 64
+  vf_coef: 0.0121
+log_folder: logs
+log_interval: -1
+max_total_trials: null
+n_envs: 0
+n_eval_envs: null
+n_evaluations: 10
+n_jobs: 1
+n_startup_trials: 5
+n_timesteps: 2000000
+n_trials: 50
+num_threads: 1
+optimize_hyperparameters: false
+progress: false
+protocol: zoo
+pruner: median
+run_folder: /root/bepal-runs/pp-zoo/magic-tuned-rl/pp_2
+sampler: tpe
+save_freq: 250000
+search_space: all
+seed: 2
+storage: null
+study_name: null
+tensorboard_log: ''
+trained_agent: ''
+trial_id: null
+verbose: 0
