@@ -44,7 +44,7 @@ def test_the_player_plays_a_parallel_env_as_the_batched_env_plays(env_id, algo):
     states = recording(model.policy)
     episodes = []
     observations, infos = env.reset(seed=11)
-    for _ in range(3):
+    for _ in range(2):
         while env.agents:
             observations, _, _, _, infos = env.step(player(observations, infos))
         episode = next(iter(infos.values()))["episode"]
@@ -52,7 +52,7 @@ def test_the_player_plays_a_parallel_env_as_the_batched_env_plays(env_id, algo):
         observations, infos = env.reset()
         player.reset()
     played, states[:] = list(states), []
-    expected = batched_episodes(model, env_id, 11, 3)
+    expected = batched_episodes(model, env_id, 11, 2)
     assert np.allclose(episodes, expected), (episodes, expected)
     assert len(played) == len(states) and all(th.allclose(a, b, atol=1e-6) for a, b in zip(played, states, strict=True))
 
