@@ -455,7 +455,8 @@ def table1(cells: list[Cell], rows: list[dict[str, Any]]) -> tuple[list[str], li
                 continue
             d = _digits(env)
             ours, theirs = format_value(row["advantage"][0], d), format_value(row["paper_advantage"], d)
-            line.append(f"{ours} ({theirs}), P = {row['poi'][0]:.2f}")
+            seeds = " + ".join(map(str, row["seeds"]))  # P and p from a few seeds are rough: say how few
+            line.append(f"{ours} ({theirs}), P = {row['poi'][0]:.2f}, p = {row['p']:.2f} ({seeds} seeds)")
         md.append("| *Improvement* | " + " | ".join(line) + " |")
     return md, records
 

@@ -88,6 +88,8 @@ def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, t
     with open(tmp_path / "table1.csv") as file:
         methods = [r["method"] for r in csv.DictReader(file)]
     assert {"BEPAL-Broadcast", "TarMAC"} <= set(methods)
+    improvement = next(line for line in (tmp_path / "table1.md").read_text().splitlines() if "*Improvement*" in line)
+    assert ", p = " in improvement and "(2 + 2 seeds)" in improvement  # a P always says from how few seeds
     with open(tmp_path / "improvements.csv") as file:
         (pair,) = [r for r in csv.DictReader(file) if r["env"] == "pp"]
     assert (pair["first"], pair["second"], pair["seeds_first"], pair["paper_advantage"]) == ("bepal", "tarmac", "2", "21.5")
