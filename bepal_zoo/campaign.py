@@ -573,6 +573,9 @@ def main(argv: list[str] | None = None) -> int:
             run_folder.check_writable(full.log_folder)
             states = run_campaign(full, args.jobs, report_every_s=args.report_every, only=plan.jobs)
             return 1 if "failed" in states.values() else 0
+    except BrokenPipeError:  # the reader went away (--dry-run | head): stop quietly, as Unix tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (ValueError, OSError) as error:
         line = str(error) if isinstance(error, (ValueError, FileNotFoundError)) else run_folder.unwritable(error)
         if line is None:

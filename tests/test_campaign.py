@@ -262,3 +262,10 @@ def test_a_stopped_run_shows_the_steps_its_resume_starts_from(tmp_path):
     assert f"| {job.name} | started | 960 | 3,200 |" in campaign.status_table(plan, {})
     run_folder.write_status(job.folder, timesteps=3200, n_timesteps=3200, fps=10.0, pid=None, finished="no")
     assert not campaign.job_progress(job)["finished"]
+
+
+def test_a_dry_run_piped_into_head_stops_quietly(tmp_path):
+    plan_path = write_plan(tmp_path, [{"algo": "tarmac", "env": "pp", "seeds": list(range(1, 400))}])
+    shell = f"{sys.executable} -m bepal_zoo.campaign {plan_path} --dry-run | head -1"
+    result = subprocess.run(shell, shell=True, capture_output=True, text=True, timeout=120)
+    assert result.stdout.startswith("python -m bepal_zoo.train") and result.stderr == "", result.stderr
