@@ -49,7 +49,7 @@ from bepal_envs import get_spec, make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import check_obs, evaluate_team_policy
-from bepal_zoo.common.run_folder import atomic_open, check_writable, compact_model, read_status, unwritable
+from bepal_zoo.common.run_folder import atomic_open, check_writable, compact_model, error_line, read_status
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.utils import add_env_packages_argument, parse_command_line, label_pair, run_env_kwargs
 from bepal_zoo.plots import ALGO_LABELS
@@ -690,7 +690,7 @@ def main(argv: list[str] | None = None) -> int:
             file.write(page)
         print(f"Wrote {args.output} and {out_dir}/")
     except (ValueError, OSError) as error:
-        line = str(error) if isinstance(error, (ValueError, FileNotFoundError)) else unwritable(error)
+        line = error_line(error)
         if line is None:
             raise
         print(f"{command_name()}: error: {line}", file=sys.stderr)

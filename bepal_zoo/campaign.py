@@ -577,7 +577,7 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except (ValueError, OSError) as error:
-        line = str(error) if isinstance(error, (ValueError, FileNotFoundError)) else run_folder.unwritable(error)
+        line = run_folder.error_line(error)
         if line is None:
             raise
         print(f"{command_name()}: error: {line}", file=sys.stderr)

@@ -121,7 +121,6 @@ def _trainer_start() -> None:
     """In the training process before exec: die with the task's worker, and run at normal priority where
     allowed (Ray starts workers at nice 15; a cluster started with ``RAY_worker_niceness=0`` needs no privilege)."""
     _die_with_parent()
-    signal.signal(signal.SIGINT, signal.SIG_DFL)  # a worker may ignore SIGINT (see train_run), and an exec keeps that
     try:
         os.nice(-os.nice(0))
     except OSError:

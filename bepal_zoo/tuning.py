@@ -46,6 +46,8 @@ from bepal_zoo.hyperparams_opt import check_search_space, convert_params, sample
 from bepal_zoo.common.extras import pyplot
 
 SAMPLERS = ("tpe", "random", "cmaes")
+#: the trials that count against --max-total-trials (a failed one, its worker killed or stopped, does not)
+FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 PRUNERS = ("median", "halving", "none")
 
 
@@ -307,8 +309,7 @@ class Tuner:
         study = self.create_study() if study is None else study
         n_trials = self.args.n_trials
         if getattr(self.args, "max_total_trials", None) is not None:
-            finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
-            n_trials = max(self.args.max_total_trials - len(study.get_trials(states=finished)), 0)
+            n_trials = max(self.args.max_total_trials - len(study.get_trials(states=FINISHED)), 0)
             print(f"Study {self.study_name}: {self.args.max_total_trials - n_trials} finished trials, {n_trials} to run")
         try:
             study.optimize(
@@ -324,7 +325,7 @@ class Tuner:
             distributed.broadcast_object(None)  # the other workers stop following
         self.report(study)
         if self.interrupted is not None:
-            done = len(study.get_trials(states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)))
+            done = len(study.get_trials(states=FINISHED))
             where = f"{self.args.storage} keeps them" if self.args.storage else "it was in memory: give --storage to keep one"
             print(
                 f"Interrupted: study {self.study_name} stopped with {done} finished trials (the running one marked "

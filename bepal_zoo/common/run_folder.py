@@ -351,6 +351,12 @@ def unwritable(error: BaseException) -> str | None:
     )
 
 
+def error_line(error: ValueError | OSError) -> str | None:
+    """A command's one error line for ``error``: a bad setting or a missing file as it reads, a folder that
+    cannot take a file as :func:`unwritable` words it; None for any other OSError (a fault: let it raise)."""
+    return str(error) if isinstance(error, (ValueError, FileNotFoundError)) else unwritable(error)
+
+
 def model_env(path: str) -> str | None:
     """The env id a model file of a run folder was trained on: ``<env>.zip`` (a final model) or, for a
     checkpoint, the run's ``<env>/config.yml`` beside it; None where neither tells."""
