@@ -47,7 +47,9 @@ class TeamParallelEnv(ParallelEnv):
         low, high = game.obs_bounds
         self._observation_spaces = {a: spaces.Box(low, high, (game.obs_dim,), np.float32) for a in self.possible_agents}
         self._action_spaces = {a: spaces.Discrete(game.n_actions) for a in self.possible_agents}
-        state_size = int(np.prod(game.extras(belief_grid=False)["positions"].shape[1:]))
+        extras = game.extras(belief_grid=False)
+        state_size = int(np.prod(extras["positions"].shape[1:]))
+        self._has_agent_starts = "agent_starts" in extras  # Traffic Junction: cars enter (asked once, not per step)
         self.state_space = spaces.Box(-np.inf, np.inf, (state_size,), np.float32)
         self._return, self._length = 0.0, 0
 
@@ -64,10 +66,10 @@ class TeamParallelEnv(ParallelEnv):
     def _infos(self) -> dict[str, dict[str, Any]]:
         """Whether each agent is in play, and where the game has agents that enter (Traffic Junction's cars),
         ``agent_start``: a new agent took the slot this step (a recurrent policy starts it afresh)."""
-        extras = self.game.extras(belief_grid=False)
-        alive, starts = extras["alive"][0], extras.get("agent_starts")
+        alive = self.game.alive()[0]
         infos: dict[str, dict[str, Any]] = {agent: {"alive": bool(alive[i])} for i, agent in enumerate(self.possible_agents)}
-        if starts is not None:
+        if self._has_agent_starts:
+            starts = self.game.extras(belief_grid=False)["agent_starts"]
             for i, agent in enumerate(self.possible_agents):
                 infos[agent]["agent_start"] = bool(starts[0, i])
         return infos
