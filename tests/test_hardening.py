@@ -116,7 +116,7 @@ def test_a_batch_larger_than_the_rollout_or_an_uneven_one_is_warned():
         ),
         (["--hyperparams", "policy_kwargs:{comm: magic}"], "Unknown policy_kwargs key 'comm'"),  # the algo's to choose
         (["--hyperparams", "policy_kwargs:{hidden_size: 0}"], "Bad policy_kwargs hidden_size: 0; it must be an integer >= 1"),
-        (["--n-envs", "-3"], "n_envs must be >= 1, got -3"),
+        (["--n-envs", "-3"], "n_envs must be an integer >= 1, got -3"),
         (["--num-threads", "-1"], "num_threads must be at least 1, got -1"),
     ],
 )
