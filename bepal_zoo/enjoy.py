@@ -31,20 +31,10 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import METRIC_NAMES, EpisodeQuota, check_obs, play_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import (
-    add_env_packages_argument,
-    add_run_arguments,
-    check_video,
-    exit_with_error,
-    find_run,
-    parse_command_line,
-    model_path,
-    positive_int,
-    run_env_kwargs,
-    write_gif,
-    write_video,
-)
+from bepal_zoo.cli_args import add_env_packages_argument, add_run_arguments, parse_command_line, positive_int, run_command
+from bepal_zoo.media import check_video, write_gif, write_video
 from bepal_zoo.cli import command_name
+from bepal_zoo.runs import run_model
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -114,17 +104,14 @@ def enjoy(argv: list[str] | None = None) -> dict[str, np.ndarray]:
     args = parse_command_line(build_parser, argv)
     if args.video:
         check_video()
-    run = find_run(args.folder, args.algo, args.env, args.exp_id)
-    path = model_path(run, args.env, args.load_best, args.load_checkpoint)
+    picked = run_model(args.folder, args.algo, args.env, args.exp_id, args.load_best, args.load_checkpoint)
     if args.num_threads > 0:
         set_num_threads(args.num_threads)
     set_random_seed(args.seed)
-    kwargs = run_env_kwargs(run, args.env)
-    print(f"Loading {path}" + (f" (env_kwargs: {kwargs})" if kwargs else ""))
-    model = BEPAL.load(path, device=args.device)
-    env = make_vec_env(args.env, args.n_envs, seed=args.seed, **kwargs)
+    model = picked.load(args.device)
+    env = make_vec_env(args.env, args.n_envs, seed=args.seed, **picked.env_kwargs)
     try:
-        check_obs(model, env, path, args.env)  # a model of another env: name both sizes, not a matmul error
+        check_obs(model, env, picked.path, args.env)  # a model of another env: name both sizes, not a matmul error
         results, frames = play(model, env, args)
     finally:
         env.close()
@@ -142,7 +129,4 @@ def enjoy(argv: list[str] | None = None) -> dict[str, np.ndarray]:
 
 
 if __name__ == "__main__":
-    try:
-        enjoy()
-    except (FileNotFoundError, ValueError, RuntimeError) as error:
-        exit_with_error(error)
+    run_command(enjoy)

@@ -41,7 +41,9 @@ from bepal_zoo.common import distributed
 from bepal_zoo.common import run_folder, safe_load
 from bepal_zoo.common.callbacks import CurriculumCallback, RunCheckpointCallback, TeamEvalCallback
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import ALGOS, check_device, read_hyperparams, reserve_run_folder, split_hyperparams
+from bepal_zoo.cli_args import check_device
+from bepal_zoo.presets import ALGOS, read_hyperparams, split_hyperparams
+from bepal_zoo.runs import reserve_run_folder
 
 
 class ExperimentManager:

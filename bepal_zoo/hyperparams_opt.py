@@ -15,7 +15,7 @@ import optuna
 
 from bepal_envs import get_spec
 from bepal_envs.core import choice_error
-from bepal_zoo.utils import ALGOS
+from bepal_zoo.presets import ALGOS
 
 
 def sample_rl_params(trial: optuna.Trial) -> dict[str, Any]:
@@ -69,7 +69,7 @@ def check_search_space(algo: str, space: str) -> None:
 
 
 def sample_params(trial: optuna.Trial, algo: str, env_id: str, space: str = "all") -> dict[str, Any]:
-    """Raw values for ``algo`` (a preset of :data:`bepal_zoo.utils.ALGOS`) on ``env_id`` over ``space``."""
+    """Raw values for ``algo`` (a preset of :data:`bepal_zoo.presets.ALGOS`) on ``env_id`` over ``space``."""
     if algo not in ALGOS:
         raise choice_error("algo", algo, ALGOS)
     check_search_space(algo, space)

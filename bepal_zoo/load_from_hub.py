@@ -18,7 +18,8 @@ import shutil
 import sys
 
 from bepal_envs import list_envs
-from bepal_zoo.utils import DEFAULT_FOLDER, env_id_type, exit_with_error
+from bepal_zoo.cli_args import env_id_type, exit_with_error, run_command
+from bepal_zoo.runs import DEFAULT_FOLDER
 from bepal_zoo.common.extras import MissingExtra
 
 try:
@@ -34,7 +35,8 @@ except MissingExtra as missing:  # huggingface_hub is an extra: one error line, 
     if __name__ == "__main__":
         exit_with_error(missing)
     raise
-from bepal_zoo.utils import ALGOS, get_latest_run_id, reserve_run_folder
+from bepal_zoo.presets import ALGOS
+from bepal_zoo.runs import get_latest_run_id, reserve_run_folder
 from bepal_zoo.cli import command_name
 
 
@@ -140,7 +142,4 @@ def load_from_hub(argv: list[str] | None = None) -> str:
 
 
 if __name__ == "__main__":
-    try:
-        load_from_hub()
-    except (FileNotFoundError, FileExistsError, ValueError) as error:
-        exit_with_error(error)
+    run_command(load_from_hub)

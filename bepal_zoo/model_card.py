@@ -11,7 +11,7 @@ from bepal_envs import get_spec
 from bepal_zoo.common.evaluation import METRIC_NAMES
 from bepal_zoo.hub import EvalResult, ModelCardData
 from bepal_zoo.plots import ALGO_LABELS
-from bepal_zoo.utils import ALGOS
+from bepal_zoo.presets import ALGOS
 
 
 def read_text(path: str, missing: str) -> str:

@@ -30,15 +30,13 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import evaluate_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import (
+from bepal_zoo.cli_args import (
     add_env_packages_argument,
     env_id_type,
     exit_with_error,
-    find_run,
     parse_command_line,
-    model_path,
     positive_int,
-    run_env_kwargs,
+    run_command,
 )
 from bepal_zoo.common.extras import MissingExtra
 
@@ -49,8 +47,9 @@ except MissingExtra as missing:  # huggingface_hub is an extra: one error line, 
         exit_with_error(missing)
     raise
 from bepal_zoo.model_card import model_card
-from bepal_zoo.utils import ALGOS
+from bepal_zoo.presets import ALGOS
 from bepal_zoo.cli import command_name
+from bepal_zoo.runs import run_model
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -136,8 +135,8 @@ def push_to_hub(argv: list[str] | None = None) -> str:
         raise ValueError(f"--n-envs must be >= 0 (0: one game per episode), got {args.n_envs}")
     args.n_envs = args.n_envs or min(args.n_episodes, 64)
     repo = repo_id(args.organization, args.algo, args.env, args.repo_name)
-    run = find_run(args.folder, args.algo, args.env, args.exp_id)
-    path = model_path(run, args.env)
+    picked = run_model(args.folder, args.algo, args.env, args.exp_id)
+    run, path = picked.run, picked.path
     if args.local_repo and os.path.isdir(args.local_repo) and os.listdir(args.local_repo):
         raise FileExistsError(f"--local-repo {args.local_repo} is not empty: pass a new or empty folder")
     for name in ("config.yml", "args.yml", "command.txt"):
@@ -146,8 +145,8 @@ def push_to_hub(argv: list[str] | None = None) -> str:
     if args.num_threads > 0:
         set_num_threads(args.num_threads)
     print(f"Evaluating {path} over {args.n_episodes} episodes")
-    model = BEPAL.load(path, device="cpu")
-    results = evaluate(model, args.env, run_env_kwargs(run, args.env), args)
+    model = picked.load()
+    results = evaluate(model, args.env, picked.env_kwargs, args)
     card = model_card(repo, run, results, model.num_timesteps, vars(args))
     if args.local_repo:
         files = write_repo(run, args.env, card, args.local_repo)
@@ -163,7 +162,4 @@ def push_to_hub(argv: list[str] | None = None) -> str:
 
 
 if __name__ == "__main__":
-    try:
-        push_to_hub()
-    except (FileNotFoundError, FileExistsError, PermissionError, ConnectionError, ValueError) as error:
-        exit_with_error(error)
+    run_command(push_to_hub)

@@ -29,7 +29,8 @@ import uuid
 from types import ModuleType
 from typing import Any
 
-from bepal_zoo.campaign import TABLE_EVERY_S, Job, Plan, _die_with_parent, job_progress, report_end, restore, trainer_elsewhere
+from bepal_zoo.campaign import TABLE_EVERY_S, _die_with_parent, job_progress, report_end, restore, trainer_elsewhere
+from bepal_zoo.campaign_plan import Job, Plan
 from bepal_zoo.campaign import write_status_table
 from bepal_zoo.common import run_folder
 from bepal_zoo.common.extras import require

@@ -39,7 +39,7 @@ from bepal_envs.traffic_junction import TrafficJunction
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import env_id_type, parse_key_values, positive_int
+from bepal_zoo.cli_args import env_id_type, parse_key_values, positive_int, run_command
 from bepal_zoo.cli import command_name
 
 
@@ -261,4 +261,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

@@ -23,9 +23,7 @@ from bepal_zoo.common import distributed, run_folder
 from bepal_zoo.exp_manager import ExperimentManager, Interrupted
 from bepal_zoo.hyperparams_opt import SEARCH_SPACES
 from bepal_zoo.tuning import PRUNERS, SAMPLERS, Tuner
-from bepal_zoo.utils import (
-    ALGOS,
-    PROTOCOLS,
+from bepal_zoo.cli_args import (
     add_env_packages_argument,
     env_id_type,
     parse_command_line,
@@ -33,6 +31,7 @@ from bepal_zoo.utils import (
     positive_int,
     torch_device,
 )
+from bepal_zoo.presets import ALGOS, PROTOCOLS
 from bepal_zoo.cli import command_name
 
 

@@ -1,7 +1,7 @@
 # BEPAL-Broadcast: TarMAC communication + belief decoders (vector and, on Predator-Prey, grid).
 # aux_coef, vector_coef, grid_coef are the paper's lambda, mu, nu on mean-reduced losses.
 
-# Keyed by env id; values are read with yaml.safe_load. See bepal_zoo/utils.py for the keys.
+# Keyed by env id; values are read with yaml.safe_load. See bepal_zoo/presets.py for the keys.
 
 pp: &pp
   n_timesteps: 3000000

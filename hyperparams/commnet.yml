@@ -1,6 +1,6 @@
 # CommNet baseline: mean of all teammates' hidden states, always talking.
 
-# Keyed by env id; values are read with yaml.safe_load. See bepal_zoo/utils.py for the keys.
+# Keyed by env id; values are read with yaml.safe_load. See bepal_zoo/presets.py for the keys.
 
 pp: &pp
   n_timesteps: 3000000

@@ -1,6 +1,6 @@
 # IC3Net baseline: mean of gated teammates' hidden states.
 
-# Keyed by env id; values are read with yaml.safe_load. See bepal_zoo/utils.py for the keys.
+# Keyed by env id; values are read with yaml.safe_load. See bepal_zoo/presets.py for the keys.
 
 pp: &pp
   n_timesteps: 3000000

@@ -1,6 +1,6 @@
 # MAGIC baseline: the same settings as bepal_graph.yml without the belief loss.
 
-# Keyed by env id; values are read with yaml.safe_load. See bepal_zoo/utils.py for the keys.
+# Keyed by env id; values are read with yaml.safe_load. See bepal_zoo/presets.py for the keys.
 
 pp: &pp
   n_timesteps: 3000000

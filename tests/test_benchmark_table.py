@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 import yaml
 
-from bepal_zoo import benchmark_table
+from bepal_zoo import benchmark_table, ship
+from bepal_zoo import runs as run_folders
+from bepal_zoo.analysis import fresh_evaluation as fresh, scoring
 from bepal_zoo.analysis import statistics
 from bepal_zoo.common import run_folder
 from bepal_zoo.enjoy import enjoy
@@ -51,13 +53,13 @@ def runs(tmp_path_factory):
 
 def spot_checks_only(monkeypatch):
     """From here on an evaluation may only be checked (each game's first episode replayed), not played again."""
-    evaluate = benchmark_table.evaluate_team_policy
+    evaluate = fresh.evaluate_team_policy
 
     def spot_check(policy, env, n_episodes, deterministic):
         assert n_episodes == env.num_envs, f"a stored evaluation was played again ({n_episodes} episodes)"
         return evaluate(policy, env, n_episodes, deterministic)
 
-    monkeypatch.setattr(benchmark_table, "evaluate_team_policy", spot_check)
+    monkeypatch.setattr(fresh, "evaluate_team_policy", spot_check)
 
 
 def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, tmp_path, monkeypatch):
@@ -114,9 +116,9 @@ def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, t
     ],
 )
 def test_median_run_is_the_median_seed_whichever_way_the_metric_points(env, scores, median_seed):
-    runs = [benchmark_table.Run("x", "bepal", env, seed, f"x/{env}_{seed}", 1) for seed in range(1, len(scores) + 1)]
-    cell = benchmark_table.Cell("x", "bepal", env, runs, {"stochastic": np.array(scores)}, {})
-    assert benchmark_table.median_run(cell).seed == median_seed
+    runs = [run_folders.Run("x", "bepal", env, seed, f"x/{env}_{seed}", 1) for seed in range(1, len(scores) + 1)]
+    cell = scoring.Cell("x", "bepal", env, runs, {"stochastic": np.array(scores)}, {})
+    assert scoring.median_run(cell).seed == median_seed
 
 
 def test_the_median_seed_is_shipped_and_plays_with_enjoy(runs, tmp_path):
@@ -136,8 +138,8 @@ def test_the_median_seed_is_shipped_and_plays_with_enjoy(runs, tmp_path):
     assert len(results["steps_to_capture"]) == 4
     # an agent that is no seed of its page row (shipped from an earlier campaign of the cell) gets no interval
     shutil.copy(runs / "tarmac" / "pp_3" / "pp.zip", zoo / "tarmac" / "pp_1" / "pp.zip")
-    cells = benchmark_table.score_cells(benchmark_table.find_runs([str(runs)]), 8, 200)
-    table = benchmark_table.zoo_table(str(zoo), 8, cells=cells)
+    cells = scoring.score_cells(run_folders.find_runs([str(runs)]), 8, 200)
+    table = ship.zoo_table(str(zoo), 8, cells=cells)
     (row,) = [line for line in table if line.startswith("| tarmac | pp |")]
     assert row.endswith("| - |"), row
 
@@ -213,40 +215,40 @@ def test_bad_arguments_give_one_line(tmp_path, capsys, flags, message):
 
 def test_a_verdict_needs_the_seeds_and_the_permutation_test_and_names_the_side_ahead():
     row = {"first": "bepal", "second": "tarmac", "seeds": (3, 3), "advantage": (2.0, 1.0, 3.0), "p": 0.10}
-    assert benchmark_table.verdict(row) == "bepal better"  # every seed ahead: p = 0.10, the least 3 + 3 allow
-    assert benchmark_table.verdict({**row, "advantage": (-2.0, -3.0, -1.0)}) == "tarmac better"
-    assert benchmark_table.verdict({**row, "p": 0.2}) == "not resolved by these seeds"  # one overlap
-    assert benchmark_table.verdict({**row, "seeds": (1, 3), "p": 0.0}) == "too few seeds to judge (< 3)"
-    assert benchmark_table.verdict(row, alpha=0.05) == "not resolved by these seeds"
+    assert scoring.verdict(row) == "bepal better"  # every seed ahead: p = 0.10, the least 3 + 3 allow
+    assert scoring.verdict({**row, "advantage": (-2.0, -3.0, -1.0)}) == "tarmac better"
+    assert scoring.verdict({**row, "p": 0.2}) == "not resolved by these seeds"  # one overlap
+    assert scoring.verdict({**row, "seeds": (1, 3), "p": 0.0}) == "too few seeds to judge (< 3)"
+    assert scoring.verdict(row, alpha=0.05) == "not resolved by these seeds"
     fast, slow = [18.0, 19.0, 20.0], [30.0, 31.0, 32.0]
-    assert benchmark_table.verdict({**row, "p": statistics.permutation_p_value(fast, slow)}) == "bepal better"
+    assert scoring.verdict({**row, "p": statistics.permutation_p_value(fast, slow)}) == "bepal better"
 
 
 def test_the_evaluation_cache_keeps_each_setting_and_names_a_broken_file(runs, tmp_path):
     folder = tmp_path / "tarmac" / "pp_1"
     shutil.copytree(runs / "tarmac" / "pp_1", folder)
     (folder / "fresh_evaluations.json").unlink(missing_ok=True)
-    (run,) = benchmark_table.find_runs([str(tmp_path)])
+    (run,) = run_folders.find_runs([str(tmp_path)])
     said = []
-    four = benchmark_table.fresh_evaluation(run, "pp", 4, False, progress=said.append)
-    benchmark_table.fresh_evaluation(run, "pp", 8, False)
+    four = fresh.fresh_evaluation(run, "pp", 4, False, progress=said.append)
+    fresh.fresh_evaluation(run, "pp", 8, False)
     cache = json.loads((folder / "fresh_evaluations.json").read_text())
     assert sorted(key.split("|")[2] for key in cache) == ["4", "8"]  # another episode count is not stale
-    again = benchmark_table.fresh_evaluation(run, "pp", 4, False, progress=said.append)  # from the cache
+    again = fresh.fresh_evaluation(run, "pp", 4, False, progress=said.append)  # from the cache
     assert again["steps_to_capture"].tolist() == four["steps_to_capture"].tolist()
     assert said == [
         f"stochastic evaluation of {folder} (4 episodes)",
         f"stochastic evaluation of {folder} (4 episodes, cached)",
     ]
-    benchmark_table.fresh_evaluation(run, "pp-moving", 4, True, progress=said.append)
+    fresh.fresh_evaluation(run, "pp-moving", 4, True, progress=said.append)
     assert said[-1] == f"greedy evaluation of {folder} on pp-moving (4 episodes)"
-    three_each = benchmark_table.fresh_evaluation(run, "pp", 12, False, n_envs=4)  # games play 3 episodes each
-    assert benchmark_table.fresh_evaluation(run, "pp", 12, False, n_envs=4)["r"].tolist() == three_each["r"].tolist()
+    three_each = fresh.fresh_evaluation(run, "pp", 12, False, n_envs=4)  # games play 3 episodes each
+    assert fresh.fresh_evaluation(run, "pp", 12, False, n_envs=4)["r"].tolist() == three_each["r"].tolist()
     cache = json.loads((folder / "fresh_evaluations.json").read_text())
     forged = {key: {**value, "steps_to_capture": [1.0] * len(value["steps_to_capture"])} for key, value in cache.items()}
     (folder / "fresh_evaluations.json").write_text(json.dumps(forged))  # scores the model never played
     with pytest.raises(ValueError, match=r"fresh_evaluations\.json: its pp evaluation \(sampled\) is not what .* plays"):
-        benchmark_table.fresh_evaluation(run, "pp", 8, False)
+        fresh.fresh_evaluation(run, "pp", 8, False)
     (folder / "fresh_evaluations.json").write_text("{not json")
     with pytest.raises(ValueError, match=r"fresh_evaluations\.json is not valid JSON"):
-        benchmark_table.fresh_evaluation(run, "pp", 4, False)
+        fresh.fresh_evaluation(run, "pp", 4, False)

@@ -13,7 +13,7 @@ import yaml
 
 from bepal_zoo import campaign
 from bepal_zoo.common import run_folder
-from bepal_zoo.utils import parse_key_values
+from bepal_zoo.cli_args import parse_key_values
 
 TINY = {"n_envs": 8, "batch_size": 4}
 

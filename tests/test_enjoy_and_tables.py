@@ -11,9 +11,10 @@ import torch as th
 import yaml
 from PIL import Image
 
-import bepal_zoo.enjoy as enjoy_module
+from bepal_zoo import runs
+from bepal_zoo.common.extras import MissingExtra
 from bepal_zoo.enjoy import enjoy
-from bepal_zoo.utils import run_env_kwargs
+from bepal_zoo.runs import run_env_kwargs
 from bepal_zoo.plots import curves, table
 from bepal_zoo.train import train
 
@@ -74,16 +75,14 @@ def test_enjoy_makes_the_env_of_the_run(root, tmp_path):
 
 
 def test_enjoy_loads_the_best_model_and_checkpoints(root, monkeypatch):
-    loaded, bepal = [], enjoy_module.BEPAL
+    loaded, load_model = [], runs.load_model
 
-    class Recorder:
-        @staticmethod
-        def load(path, **kwargs):
-            model = bepal.load(path, **kwargs)
-            loaded.append((os.path.relpath(path, root), model.num_timesteps))
-            return model
+    def recorder(path, *args, **kwargs):
+        model = load_model(path, *args, **kwargs)
+        loaded.append((os.path.relpath(path, root), model.num_timesteps))
+        return model
 
-    monkeypatch.setattr(enjoy_module, "BEPAL", Recorder)
+    monkeypatch.setattr(runs, "load_model", recorder)
     argv = ["--algo", "tarmac", "--env", "pp", "-f", root, "--n-episodes", "1", "--no-render"]
     enjoy([*argv, "--load-best"])
     enjoy([*argv, "--load-checkpoint", "320"])
@@ -103,7 +102,7 @@ def test_enjoy_errors_name_the_valid_choices(root, tmp_path, monkeypatch, capsys
     with pytest.raises(FileNotFoundError, match="algos with pp runs: bepal, tarmac"):
         enjoy(["--algo", "magic", "--env", "pp", "-f", root])
     monkeypatch.chdir(tmp_path)  # no bepal-trained-agents folder here, nor in the checkout
-    monkeypatch.setattr("bepal_zoo.utils.CHECKOUT_ZOO", str(tmp_path / "absent"))
+    monkeypatch.setattr("bepal_zoo.runs.CHECKOUT_ZOO", str(tmp_path / "absent"))
     with pytest.raises(FileNotFoundError, match=r"load_from_hub --algo bepal --env pp .* -f logs"):
         enjoy(["--algo", "bepal", "--env", "pp"])
     with pytest.raises(SystemExit):
@@ -115,7 +114,7 @@ def test_enjoy_errors_name_the_valid_choices(root, tmp_path, monkeypatch, capsys
         enjoy([*argv, "--n-episodes", "1", "--video", video])
         assert os.path.getsize(video) > 0
     else:
-        with pytest.raises(RuntimeError, match="imageio"):
+        with pytest.raises(MissingExtra, match=r"--video needs imageio.*bepal_zoo\[video\]"):
             enjoy([*argv, "--video", video])
 
 

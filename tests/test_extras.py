@@ -22,7 +22,7 @@ def test_a_missing_package_names_its_extra_and_reads_as_a_bad_setting(monkeypatc
 
 
 def test_an_env_whose_simulator_is_missing_is_refused_as_its_argument(monkeypatch):
-    from bepal_zoo.utils import env_id_type
+    from bepal_zoo.cli_args import env_id_type
 
     monkeypatch.setitem(sys.modules, "rware", None)
     with pytest.raises(argparse.ArgumentTypeError, match=r"rware-small-2ag needs rware, which is not installed: pip install"):
@@ -48,6 +48,7 @@ def run_without(package: str, module: str, *argv: str, cwd=None) -> subprocess.C
         ("huggingface_hub", "hub", "bepal_zoo.load_from_hub", ["--algo", "bepal", "--env", "pp"]),
         ("huggingface_hub", "hub", "bepal_zoo.push_to_hub", ["--algo", "bepal", "--env", "pp", "--repo-name", "x"]),
         ("ray", "ray", "bepal_zoo.campaign", ["PLAN", "--ray", "local"]),
+        ("imageio", "video", "bepal_zoo.enjoy", ["--algo", "bepal", "--env", "pp", "--video", "x.mp4"]),
     ],
 )
 def test_each_command_ends_on_a_missing_extra_in_one_line(tmp_path, package, extra, module, argv):

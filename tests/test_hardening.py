@@ -318,7 +318,8 @@ def test_a_run_killed_while_it_evaluates_a_checkpoint_step_keeps_that_evaluation
     ],
 )
 def test_values_that_would_fail_later_or_silently_are_refused_where_they_enter(setting, message):
-    from bepal_zoo.utils import parse_key_values, split_hyperparams
+    from bepal_zoo.cli_args import parse_key_values
+    from bepal_zoo.presets import split_hyperparams
 
     with pytest.raises(ValueError) as error:
         split_hyperparams("tarmac", parse_key_values([setting]), "pp")
@@ -326,7 +327,7 @@ def test_values_that_would_fail_later_or_silently_are_refused_where_they_enter(s
 
 
 def test_every_shipped_preset_passes_the_schedule_checks():
-    from bepal_zoo.utils import ALGOS, hyperparams_dir, read_hyperparams, split_hyperparams
+    from bepal_zoo.presets import ALGOS, hyperparams_dir, read_hyperparams, split_hyperparams
 
     for algo in ALGOS:
         with open(os.path.join(hyperparams_dir(), f"{algo}.yml")) as file:

@@ -24,7 +24,7 @@ from bepal_envs import make_vec_env
 from bepal_zoo import BEPAL
 from bepal_zoo.common.evaluation import evaluate_team_policy
 from bepal_zoo.enjoy import enjoy
-from bepal_zoo.utils import run_env_kwargs
+from bepal_zoo.runs import run_env_kwargs
 from bepal_zoo.load_from_hub import load_from_hub
 from bepal_zoo.push_to_hub import push_to_hub
 from bepal_zoo.train import train

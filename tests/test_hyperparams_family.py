@@ -3,7 +3,7 @@
 import pytest
 
 from bepal_envs import ENV_SPECS
-from bepal_zoo.utils import read_hyperparams
+from bepal_zoo.presets import read_hyperparams
 
 # what only a belief-auxiliary preset sets: the loss weights and the targets the env must provide
 BELIEF_KEYS = {"aux_coef", "vector_coef", "grid_coef", "grid_every", "motion_horizon"}

@@ -102,7 +102,7 @@ def test_curves_of_algos_from_several_run_roots_each_from_the_first_root_that_ha
     roots = [str(tmp_path / "a"), str(tmp_path / "b")]
     main(["-f", *roots, "--algos", "tarmac", "magic", "--env", "pp", "--source", "train", "--key", "train/talk_rate"])
     assert [c[1].tolist() for c in drawn["tarmac"]] == [[0.1, 0.1]] and [c[1].tolist() for c in drawn["magic"]] == [[0.5, 0.5]]
-    with pytest.raises(SystemExit):
+    with pytest.raises(FileNotFoundError, match="No runs of bepal on pp under"):  # the command: one line (run_command)
         main(["-f", *roots, "--algos", "bepal", "--env", "pp"])
 
 

@@ -97,7 +97,7 @@ def _generated(folder: str, sources: tuple[str, ...] = ()) -> tuple[str, set[str
         with open(path) as file:
             for row in csv.DictReader(file):
                 scores.update(f"{float(row[mode]):.2f}" for mode in ("stochastic", "greedy") if row.get(mode))
-    from bepal_zoo.benchmark_table import PAPER_TABLE1  # the paper's own figures may be quoted too
+    from bepal_zoo.analysis.paper_values import PAPER_TABLE1  # the paper's own figures may be quoted too
 
     scores.update(f"{value:.2f}" for cells in PAPER_TABLE1.values() for value in cells.values())
     return tables, scores

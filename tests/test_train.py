@@ -13,7 +13,7 @@ from bepal_envs import ENV_SPECS, make_vec_env
 from bepal_zoo import BEPAL
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.train import train
-from bepal_zoo.utils import ALGOS, hyperparams_dir, parse_schedule, read_hyperparams, split_hyperparams
+from bepal_zoo.presets import ALGOS, hyperparams_dir, parse_schedule, read_hyperparams, split_hyperparams
 
 
 def run(tmp_path, *extra, algo="bepal", env="pp"):
@@ -198,7 +198,7 @@ def test_env_benchmark_runs(capsys):
 
 
 def test_run_folders_are_reserved_atomically(tmp_path):
-    from bepal_zoo.utils import reserve_run_folder
+    from bepal_zoo.runs import reserve_run_folder
 
     first, second = reserve_run_folder(str(tmp_path), "pp"), reserve_run_folder(str(tmp_path), "pp")
     assert first.endswith("pp_1") and second.endswith("pp_2")  # reserved at once, before anything is written
@@ -234,7 +234,7 @@ def test_set_num_threads_limits_torch_and_numpy_blas():
 
 
 def test_key_value_options_name_the_bad_item_and_option():
-    from bepal_zoo.utils import parse_key_values
+    from bepal_zoo.cli_args import parse_key_values
 
     assert parse_key_values(["n_workers:1", "env_kwargs:{a: 2}"]) == {"n_workers": 1, "env_kwargs": {"a": 2}}
     with pytest.raises(ValueError, match="Bad --env-kwargs item 'bogus': expected key:value"):

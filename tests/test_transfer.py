@@ -10,7 +10,7 @@ from stable_baselines3.common.utils import set_random_seed
 from bepal_envs import make_vec_env
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.evaluation import evaluate_team_policy
-from bepal_zoo.utils import find_run
+from bepal_zoo.runs import find_run
 from bepal_zoo.train import train
 from bepal_zoo.analysis.transfer import transfer
 

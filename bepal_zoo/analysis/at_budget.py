@@ -28,9 +28,11 @@ import sys
 import numpy as np
 
 from bepal_envs import get_spec
-from bepal_zoo.benchmark_table import SCORES_COLUMNS, find_runs
+from bepal_zoo.analysis.scoring import SCORES_COLUMNS
+from bepal_zoo.runs import find_runs
 from bepal_zoo.common.run_folder import atomic_open, load_evaluations
 from bepal_zoo.cli import command_name
+from bepal_zoo.cli_args import command_status, run_command
 
 #: scores.csv's columns, and how the score was taken (two_by_two names it in its header)
 COLUMNS = (*SCORES_COLUMNS, "scoring")
@@ -83,23 +85,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--average", action="store_true", help="the mean of all evaluations up to the budget")
     parser.add_argument("-o", "--output", required=True, help="the scores CSV to write")
     args = parser.parse_args(argv)
-    try:
-        if args.steps < 1:
-            raise ValueError(f"--steps must be >= 1 env-step, got {args.steps}")
-        base = os.path.dirname(os.path.abspath(args.output))
-        rows = budget_rows(args.folders, args.steps, args.envs, base, args.average)
-        if not rows:
-            raise ValueError(f"No finished run under {', '.join(args.folders)} evaluated at or after {args.steps:,} env-steps")
-        with atomic_open(args.output, "w") as file:
-            writer = csv.DictWriter(file, fieldnames=COLUMNS, lineterminator="\n")
-            writer.writeheader()
-            writer.writerows(rows)
-    except (ValueError, FileNotFoundError) as error:
-        print(f"{command_name()}: error: {error}", file=sys.stderr)
-        return 2
+    return command_status(lambda: _write_scores(args))
+
+
+def _write_scores(args: argparse.Namespace) -> int:
+    if args.steps < 1:
+        raise ValueError(f"--steps must be >= 1 env-step, got {args.steps}")
+    base = os.path.dirname(os.path.abspath(args.output))
+    rows = budget_rows(args.folders, args.steps, args.envs, base, args.average)
+    if not rows:
+        raise ValueError(f"No finished run under {', '.join(args.folders)} evaluated at or after {args.steps:,} env-steps")
+    with atomic_open(args.output, "w") as file:
+        writer = csv.DictWriter(file, fieldnames=COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
     print(f"Wrote {len(rows)} runs' scores at {args.steps:,} env-steps to {args.output}")
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    run_command(main)

@@ -26,7 +26,7 @@ import numpy as np
 
 from bepal_envs import get_spec
 from bepal_zoo.analysis.decoding import load_run, play_and_decode
-from bepal_zoo.utils import add_run_arguments, exit_with_error, positive_int
+from bepal_zoo.cli_args import add_run_arguments, positive_int, run_command
 from bepal_zoo.cli import command_name
 from bepal_zoo.common.extras import pyplot
 
@@ -137,7 +137,4 @@ def belief_correlation(argv: list[str] | None = None) -> dict[str, Any]:
 
 
 if __name__ == "__main__":
-    try:
-        belief_correlation()
-    except (FileNotFoundError, ValueError, RuntimeError) as error:
-        exit_with_error(error)
+    run_command(belief_correlation)

@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from bepal_zoo.analysis.decoding import DecodedEpisode, load_run, play_and_decode
-from bepal_zoo.utils import add_env_packages_argument, add_run_arguments, exit_with_error, parse_command_line, write_gif
+from bepal_zoo.cli_args import add_env_packages_argument, add_run_arguments, parse_command_line, run_command
+from bepal_zoo.media import write_gif
 from bepal_zoo.cli import command_name
 from bepal_zoo.common.extras import pyplot
 
@@ -185,7 +186,4 @@ def beliefs(argv: list[str] | None = None) -> dict[str, Any]:
 
 
 if __name__ == "__main__":
-    try:
-        beliefs()
-    except (FileNotFoundError, ValueError, RuntimeError) as error:
-        exit_with_error(error)
+    run_command(beliefs)

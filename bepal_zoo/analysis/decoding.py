@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -20,11 +20,12 @@ from stable_baselines3.common.utils import set_random_seed
 from bepal_envs import make_vec_env
 from bepal_envs.vec_env import TeamVecEnv
 from bepal_zoo.bepal.bepal import BEPAL
+from bepal_zoo.common.evaluation import play_team_policy
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.type_aliases import StepOutput
 from bepal_zoo.common.belief import vector_targets
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import find_run, model_path, run_env_kwargs
+from bepal_zoo.runs import run_model
 
 NO_DECODER = "no vector belief decoder: trained with aux_coef=0 or vector_coef=0, as tarmac, magic, ic3net and commnet are"
 
@@ -102,48 +103,36 @@ def play_and_decode(
         raise ValueError(f"The model has {NO_DECODER}, or was loaded without an env (BEPAL.load(path, env=...) rebuilds them)")
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
-    policy.set_training_mode(False)
-    device, B = policy.device, env.num_envs
+    decoder, device, B = policy.vector_decoder, policy.device, env.num_envs
     kind, horizon = env.get_attr("vector_target")[0], model.motion_horizon
-    obs = env.reset()
-    state = policy.initial_state(B)
-    starts = np.ones((B, policy.n_agents), dtype=bool)
-    extras = env.get_extras(belief_grid=False)
     running: list[list[dict[str, Any]]] = [[] for _ in range(B)]
     episodes: list[DecodedEpisode] = []
-    while len(episodes) < n_episodes:
+
+    def record(obs: np.ndarray, out: StepOutput, extras: dict[str, Any], starts: np.ndarray) -> None:
         alive = th.as_tensor(extras["alive"], device=device)
-        out = policy.act(
-            th.as_tensor(obs, dtype=th.float32, device=device),
-            state,
-            th.as_tensor(starts, device=device),
-            alive,
-            deterministic,
-        )
-        actions = out.actions.cpu().numpy()
-        record = {
+        step = {
             "observations": obs,
-            "actions": actions,
+            "actions": out.actions.cpu().numpy(),
             "gates": out.gates.cpu().numpy(),
             "alive": extras["alive"],
             "starts": starts,
             "positions": extras["positions"],
             "entity_features": extras.get("entity_features"),
-            "predictions": policy.vector_decoder(belief_features(policy, out, alive)).cpu().numpy(),
+            "predictions": decoder(belief_features(policy, out, alive)).cpu().numpy(),
             "sees": env.game.entity_visibility(),
         }
         for i in range(B):
-            running[i].append({key: value[i] for key, value in record.items() if value is not None})
+            running[i].append({key: value[i] for key, value in step.items() if value is not None})
             if frames:
                 running[i][-1]["frame"] = env.game.render_rgb(i)
-        obs, _, dones, infos = env.step(actions)
-        extras = env.get_extras(belief_grid=False)
-        state = out.state
-        starts = dones[:, None] | extras.get("agent_starts", np.zeros_like(extras["alive"]))
+
+    for dones, infos in play_team_policy(policy, env, env.reset(), deterministic, before_step=record):
         for game in np.flatnonzero(dones):
             if len(episodes) < n_episodes:
                 episodes.append(_finish(running[game], infos[game]["episode"], kind, horizon))
             running[game] = []
+        if len(episodes) >= n_episodes:
+            break
     return episodes
 
 
@@ -153,15 +142,13 @@ def load_run(args: argparse.Namespace, n_envs: int) -> tuple[BEPAL, TeamVecEnv]:
     The model is loaded with the env, so the decoders are rebuilt and their saved weights loaded; the games
     and torch are then seeded with ``args.seed`` (loading re-seeds them with the run's own seed).
     """
-    run = find_run(args.folder, args.algo, args.env, args.exp_id)
-    path = model_path(run, args.env, args.load_best, args.load_checkpoint)
+    picked = run_model(args.folder, args.algo, args.env, args.exp_id, args.load_best, args.load_checkpoint)
+    path = picked.path
     if args.num_threads > 0:
         set_num_threads(args.num_threads)
-    kwargs = run_env_kwargs(run, args.env)
-    print(f"Loading {path}" + (f" (env_kwargs: {kwargs})" if kwargs else ""))
-    env = make_vec_env(args.env, n_envs, seed=args.seed, **kwargs)
+    env = make_vec_env(args.env, n_envs, seed=args.seed, **picked.env_kwargs)
     try:
-        model = BEPAL.load(path, env=cast(Any, env), device=args.device)  # TeamVecEnv: a virtual VecEnv
+        model = picked.load(args.device, env)  # TeamVecEnv: a virtual VecEnv
     except Exception:
         env.close()
         raise

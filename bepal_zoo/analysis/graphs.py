@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,8 +27,16 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.comm import MAGICComm
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.plots import markdown_table
-from bepal_zoo.utils import add_env_packages_argument, env_id_type, exit_with_error, parse_command_line, parse_key_values
+from bepal_zoo.cli_args import (
+    add_env_packages_argument,
+    env_id_type,
+    exit_with_error,
+    parse_command_line,
+    parse_key_values,
+    run_command,
+)
 from bepal_zoo.cli import command_name
+from bepal_zoo.runs import load_model
 
 
 @dataclass
@@ -140,7 +147,7 @@ def main(argv: list[str] | None = None) -> None:
     for path in args.models:
         env = make_vec_env(args.env, args.games, seed=args.seed, **env_kwargs)
         try:
-            model = BEPAL.load(path, device="cpu")  # without an env: no belief decoders, which play no part here
+            model = load_model(path)  # without an env: no belief decoders, which play no part here
             env.seed(args.seed)
             set_random_seed(args.seed)
             stats = graph_stats(model, env, args.episodes)
@@ -168,4 +175,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    run_command(main)

@@ -31,21 +31,20 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import SENSOR_FIELDS, check_obs, evaluate_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.utils import (
+from bepal_zoo.cli_args import (
     add_env_packages_argument,
     add_model_arguments,
     add_play_arguments,
     env_id_type,
-    exit_with_error,
-    find_run,
     parse_command_line,
-    model_path,
     positive_int,
-    run_env_kwargs,
 )
 from bepal_zoo.plots import ALGO_LABELS, markdown_table
-from bepal_zoo.utils import ALGOS, parse_key_values
+from bepal_zoo.cli_args import parse_key_values
+from bepal_zoo.presets import ALGOS
 from bepal_zoo.cli import command_name
+from bepal_zoo.runs import run_model
+from bepal_zoo.cli_args import run_command
 
 #: ``{algo: {eval env: {"r": team returns, "l": lengths, <metric>: values}}}``, per episode
 Results = dict[str, dict[str, dict[str, np.ndarray]]]
@@ -103,12 +102,9 @@ def transfer_scores(args: argparse.Namespace) -> Results:
         set_num_threads(args.num_threads)
     cells: dict[str, tuple[BEPAL, dict[str, dict[str, Any]]]] = {}
     for algo in dict.fromkeys(args.algo):
-        run = find_run(args.folder, algo, args.train_env, args.exp_id)
-        path = model_path(run, args.train_env, args.load_best, args.load_checkpoint)
-        run_kwargs = run_env_kwargs(run, args.train_env)
-        print(f"Loading {path}" + (f" (env_kwargs: {run_kwargs})" if run_kwargs else ""))
-        model = BEPAL.load(path, device=args.device)
-        envs = {env: {**sensor_kwargs(args.train_env, run_kwargs, env), **extra} for env in args.eval_envs}
+        picked = run_model(args.folder, algo, args.train_env, args.exp_id, args.load_best, args.load_checkpoint)
+        model = picked.load(args.device)
+        envs = {env: {**sensor_kwargs(args.train_env, picked.env_kwargs, env), **extra} for env in args.eval_envs}
         for eval_env, kwargs in envs.items():
             probe = make_vec_env(eval_env, 1, **kwargs)
             probe.close()
@@ -165,7 +161,4 @@ def transfer(argv: list[str] | None = None) -> Results:
 
 
 if __name__ == "__main__":
-    try:
-        transfer()
-    except (FileNotFoundError, ValueError, RuntimeError) as error:
-        exit_with_error(error)
+    run_command(transfer)

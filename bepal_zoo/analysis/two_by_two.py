@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import csv
 import os
-import sys
 from typing import Any
 
 import numpy as np
@@ -40,6 +39,7 @@ from bepal_zoo.analysis.statistics import (
 )
 from bepal_zoo.common.run_folder import atomic_open
 from bepal_zoo.cli import command_name
+from bepal_zoo.cli_args import command_status, run_command
 
 
 def read_scores(path: str, mode: str = "stochastic") -> dict[tuple[str, str], np.ndarray]:
@@ -175,37 +175,33 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        if len(set(args.cells)) < 4:
-            raise ValueError(f"--cells needs four different labels, got {' '.join(args.cells)}")
-        if args.reps < 1 or args.min_seeds < 1:
-            raise ValueError(f"--reps and --min-seeds must be >= 1, got {args.reps} and {args.min_seeds}")
-        if not os.path.isfile(args.scores):
-            raise FileNotFoundError(f"No scores file {args.scores!r} (benchmark_table writes scores.csv in --out-dir)")
-        scores, budgets = read_scores(args.scores, args.mode), read_budgets(args.scores)
-        rows = args.rows or args.cells[:2]
-        columns = args.columns or ["first setting", "second setting"]
-        envs = args.envs or [
-            env for env in dict.fromkeys(env for _, env in scores) if all((c, env) in scores for c in args.cells)
-        ]
-        if not envs:
-            raise ValueError(
-                f"No env has {args.mode} scores for all of {', '.join(args.cells)} (in the file: {_known(scores)})"
-            )
-        lines: list[str] = [args.title, ""] if args.title else []
-        for env in envs:
-            lines += [*two_by_two(scores, env, args.cells, rows, columns, args.reps, args.min_seeds, budgets), ""]
-        text = "\n".join(lines)
-        if args.output:
-            with atomic_open(args.output, "w") as file:
-                file.write(text)
-        else:
-            print(text)
-    except (ValueError, FileNotFoundError) as error:
-        print(f"{command_name()}: error: {error}", file=sys.stderr)
-        return 2
+    return command_status(lambda: _write_tables(args))
+
+
+def _write_tables(args: argparse.Namespace) -> int:
+    if len(set(args.cells)) < 4:
+        raise ValueError(f"--cells needs four different labels, got {' '.join(args.cells)}")
+    if args.reps < 1 or args.min_seeds < 1:
+        raise ValueError(f"--reps and --min-seeds must be >= 1, got {args.reps} and {args.min_seeds}")
+    if not os.path.isfile(args.scores):
+        raise FileNotFoundError(f"No scores file {args.scores!r} (benchmark_table writes scores.csv in --out-dir)")
+    scores, budgets = read_scores(args.scores, args.mode), read_budgets(args.scores)
+    rows = args.rows or args.cells[:2]
+    columns = args.columns or ["first setting", "second setting"]
+    envs = args.envs or [env for env in dict.fromkeys(env for _, env in scores) if all((c, env) in scores for c in args.cells)]
+    if not envs:
+        raise ValueError(f"No env has {args.mode} scores for all of {', '.join(args.cells)} (in the file: {_known(scores)})")
+    lines: list[str] = [args.title, ""] if args.title else []
+    for env in envs:
+        lines += [*two_by_two(scores, env, args.cells, rows, columns, args.reps, args.min_seeds, budgets), ""]
+    text = "\n".join(lines)
+    if args.output:
+        with atomic_open(args.output, "w") as file:
+            file.write(text)
+    else:
+        print(text)
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    run_command(main)

@@ -8,6 +8,10 @@ Loss (all terms mean-reduced over the valid agent-steps)::
 
 ``n_epochs=1`` and ``clip_range=None`` is A2C (with ``gamma=1, gae_lambda=1`` the authors' REINFORCE with a
 learned baseline); ``clip_range`` set and ``n_epochs > 1`` is PPO.
+
+One module past ~450 lines on purpose: it is learning code (``run_folder.LEARNING_CODE``), and moving code
+between learning modules changes the fingerprint every run in progress checks; the update is one loss, read
+top to bottom.
 """
 
 from __future__ import annotations

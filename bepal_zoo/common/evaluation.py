@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
 import torch as th
 
 from bepal_zoo.common.policies import CommActorCriticPolicy
+from bepal_zoo.common.type_aliases import StepOutput
 
 
 #: settings of the training run that the eval envs keep: they fix the observation the model reads
@@ -32,11 +33,18 @@ def check_obs(model: Any, env: Any, label: str, eval_env: str, hint: str = "") -
 
 
 def play_team_policy(
-    policy: CommActorCriticPolicy, env: Any, obs: np.ndarray, deterministic: bool = False
+    policy: CommActorCriticPolicy,
+    env: Any,
+    obs: np.ndarray,
+    deterministic: bool = False,
+    before_step: Callable[[np.ndarray, StepOutput, dict[str, Any], np.ndarray], None] | None = None,
 ) -> Iterator[tuple[np.ndarray, list[dict[str, Any]]]]:
-    """Play ``policy`` on ``env`` from the freshly reset observation ``obs``, one step per iteration, forever.
+    """Play ``policy`` on ``env`` from the freshly reset observation ``obs``, one step per iteration, forever:
+    the one play loop (evaluations, ``enjoy``, the belief analyses).
 
     :param obs: what ``env.reset()`` returned (the caller resets, so it can look at the first state)
+    :param before_step: called with ``(obs, out, extras, starts)`` once the policy has acted and before the env
+        steps, while ``env`` still shows the state the actions were chosen in (what the analyses record)
     :return: an iterator of ``(dones (B,), infos)`` after every step; finished games' ``infos[i]["episode"]``
         holds the episode's ``r``, ``l`` and metrics (the env resets them at once)
     """
@@ -53,6 +61,8 @@ def play_team_policy(
             th.as_tensor(extras["alive"], device=device),
             deterministic=deterministic,
         )
+        if before_step is not None:
+            before_step(obs, out, extras, starts)
         obs, _, dones, infos = env.step(out.actions.cpu().numpy())
         extras = env.get_extras(belief_grid=False)
         state = out.state

@@ -18,7 +18,7 @@ def install_hint(extra: str) -> str:
 
 def missing_extra(feature: str, extra: str, error: ImportError) -> MissingExtra:
     """The error for ``feature`` failing on ``error`` (the import of a package of ``extra``)."""
-    package = error.name or str(error)
+    package = (error.name or str(error)).split(".")[0]  # what pip installs: imageio, not imageio.v2
     return MissingExtra(f"{feature} needs {package}, which is not installed: {install_hint(extra)}")
 
 

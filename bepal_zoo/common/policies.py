@@ -10,6 +10,10 @@ Per step, for all ``B x N`` agents at once::
 Belief decoders read f (vector) and ``[f ; c]`` (grid); they exist only when asked for and only the
 training loss calls them: ``predict()`` and rollouts never do (shipped agents keep them, so their beliefs can
 be decoded).
+
+One module past ~450 lines on purpose: it is learning code (``run_folder.LEARNING_CODE``), and moving code
+between learning modules changes the fingerprint every run in progress checks; the base class and its
+four small subclasses read best side by side.
 """
 
 from __future__ import annotations

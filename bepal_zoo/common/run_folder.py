@@ -352,9 +352,13 @@ def unwritable(error: BaseException) -> str | None:
 
 
 def error_line(error: ValueError | OSError) -> str | None:
-    """A command's one error line for ``error``: a bad setting or a missing file as it reads, a folder that
-    cannot take a file as :func:`unwritable` words it; None for any other OSError (a fault: let it raise)."""
-    return str(error) if isinstance(error, (ValueError, FileNotFoundError)) else unwritable(error)
+    """A command's one error line for ``error``: a bad setting, a missing file or an OSError the code raised
+    with its own message (no errno: a folder that is not empty, a Hub that cannot be reached) as it reads, a
+    folder that cannot take a file as :func:`unwritable` words it; None for any other OSError (a fault: let it
+    raise)."""
+    if isinstance(error, (ValueError, FileNotFoundError)) or (isinstance(error, OSError) and error.errno is None):
+        return str(error)
+    return unwritable(error)
 
 
 def model_env(path: str) -> str | None:

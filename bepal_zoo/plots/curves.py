@@ -16,15 +16,20 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bepal_envs import get_spec
 from bepal_zoo.plots import ALGO_LABELS
-from bepal_zoo.plots.learning_curves import align, eval_runs
-from bepal_zoo.utils import exit_with_error
+from bepal_zoo.plots.learning_curves import align, eval_runs, read_curve
 from bepal_zoo.cli import command_name
 from bepal_zoo.common.extras import pyplot
+from bepal_zoo.cli_args import run_command
+from bepal_zoo.analysis.statistics import iqm_curve
+
+if TYPE_CHECKING:
+    from bepal_zoo.analysis.scoring import Cell
 
 
 def env_key(env_id: str, key: str | None = None) -> tuple[str, bool | None]:
@@ -122,8 +127,33 @@ def main(argv: list[str] | None = None) -> list[str]:
     return paths
 
 
+def plot_iqm_curves(cells: list[Cell], path: str, reps: int) -> None:
+    """Figure 2 style: per env, each label's IQM over seeds of every evaluation, 95 % bootstrap band."""
+    plt = pyplot()
+    envs = list(dict.fromkeys(c.env for c in cells))
+    figure, axes = plt.subplots(1, len(envs), figsize=(max(4.2 * len(envs), 6.0), 3.6), squeeze=False)
+    for ax, env in zip(axes[0], envs, strict=True):
+        metric = get_spec(env).game.score[0]
+        for cell in (c for c in cells if c.env == env):
+            curves = [read_curve(r.folder, metric) for r in cell.runs]
+            try:
+                steps, values = align(curves)
+            except ValueError as error:
+                raise ValueError(f"{cell.label} on {env} ({cell.runs[0].folder}, ...): {error}") from None
+            point, low, high = iqm_curve(values, reps)
+            name = ALGO_LABELS.get(cell.label, cell.label)
+            ax.plot(steps, point, label=f"{name} ({len(curves)})")
+            ax.fill_between(steps, low, high, alpha=0.2)
+        ax.set_title(env)
+        ax.set_xlabel("env-steps")
+        ax.set_ylabel(metric.replace("_", " "))
+        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: steps_label(x)))
+        ax.legend(fontsize=8)
+    figure.suptitle("Training evaluations: IQM over seeds, 95 % bootstrap band", fontsize=9)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
 if __name__ == "__main__":
-    try:
-        main()
-    except (FileNotFoundError, ValueError) as error:
-        exit_with_error(error)
+    run_command(main)

@@ -21,7 +21,8 @@ import sys
 
 import numpy as np
 
-from bepal_zoo.utils import env_id_type, exit_with_error, run_folders
+from bepal_zoo.cli_args import env_id_type, run_command
+from bepal_zoo.runs import run_folders
 from bepal_zoo.cli import command_name
 from bepal_zoo.common.extras import pyplot
 
@@ -60,16 +61,22 @@ def align(runs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.nda
 
     :param runs: ``(timesteps, values)`` of each seed
     :return: the union of the seeds' evaluation steps within the range all of them cover, and each seed's
-        values there (linear interpolation)
+        values there (linear interpolation); a step a seed evaluated twice (a resume) counts once, as its last
     """
-    orders = [np.argsort(steps, kind="stable") for steps, _ in runs]
-    runs = [(steps[order], values[order]) for (steps, values), order in zip(runs, orders, strict=True)]
+    runs = [_last_of_each_step(steps, values) for steps, values in runs]
     low, high = max(steps[0] for steps, _ in runs), min(steps[-1] for steps, _ in runs)
     grid = np.unique(np.concatenate([steps for steps, _ in runs]))
     grid = grid[(grid >= low) & (grid <= high)]
     if not len(grid):
         raise ValueError(f"The seeds' evaluations do not overlap: one ends at step {high}, another starts at {low}")
     return grid, np.stack([np.interp(grid, steps, values) for steps, values in runs])
+
+
+def _last_of_each_step(steps: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(steps, values)`` sorted by step, each step once with the last value logged for it."""
+    _, last = np.unique(steps[::-1], return_index=True)  # np.unique sorts; the first in reverse is the last
+    keep = len(steps) - 1 - last
+    return steps[keep], values[keep]
 
 
 def running_mean(steps: np.ndarray, values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
@@ -137,10 +144,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--mark", nargs=2, action="append", metavar=("STEPS", "LABEL"), default=[], help="a vertical line")
     parser.add_argument("--level", nargs=2, action="append", metavar=("VALUE", "LABEL"), default=[], help="a horizontal line")
     args = parser.parse_args(argv)
-    try:
-        plot_runs(args)
-    except (FileNotFoundError, ValueError) as error:
-        exit_with_error(error)
+    plot_runs(args)
 
 
 def plot_runs(args: argparse.Namespace) -> None:
@@ -159,4 +163,4 @@ def plot_runs(args: argparse.Namespace) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

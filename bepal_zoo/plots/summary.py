@@ -14,7 +14,8 @@ import yaml
 
 from bepal_envs import get_spec
 from bepal_zoo.plots.learning_curves import read_curve
-from bepal_zoo.utils import env_id_type, exit_with_error, run_folders
+from bepal_zoo.cli_args import env_id_type, exit_with_error, run_command
+from bepal_zoo.runs import run_folders
 from bepal_zoo.cli import command_name
 
 
@@ -83,4 +84,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

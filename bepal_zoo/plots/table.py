@@ -23,7 +23,7 @@ import numpy as np
 from bepal_zoo.plots import ALGO_LABELS, markdown_table
 from bepal_zoo.plots.curves import env_key
 from bepal_zoo.plots.learning_curves import eval_runs
-from bepal_zoo.utils import label_pair
+from bepal_zoo.cli_args import label_pair, run_command
 from bepal_zoo.cli import command_name
 
 MISSING = "n/a"
@@ -134,4 +134,4 @@ def main(argv: list[str] | None = None) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

@@ -15,6 +15,9 @@ deliveries, new requests) are rware's own. What this adapter changes:
   request ``teacher_action``, the BFS teacher's joint action (training-only data, never observed).
 
 Metrics per episode: ``deliveries`` (team total) and ``deliveries_per_agent`` (the paper's "reward").
+
+One module past ~450 lines on purpose: the adapter, its fast observations and its teacher share the
+warehouses' internal state, which no other module should reach into.
 """
 
 from __future__ import annotations

@@ -1,0 +1,204 @@
+"""A campaign's plan: the YAML file (format in :mod:`bepal_zoo.campaign`) read and checked into its seeded runs,
+each a :class:`Job` with the ``bepal_zoo.train`` command that trains it."""
+
+from __future__ import annotations
+
+import dataclasses
+import fnmatch
+import os
+import sys
+from typing import Any
+
+import yaml
+
+from bepal_envs import get_spec
+from bepal_envs.core import choice_error
+from bepal_zoo.common.yaml_files import read_yaml_mapping
+from bepal_zoo.presets import ALGOS, PROTOCOLS
+
+#: folders a plan's run folders must not be written straight into
+SYSTEM_FOLDERS = (
+    "/",
+    "/bin",
+    "/boot",
+    "/dev",
+    "/etc",
+    "/home",
+    "/lib",
+    "/lib64",
+    "/opt",
+    "/proc",
+    "/root",
+    "/run",
+    "/sbin",
+    "/srv",
+    "/sys",
+    "/tmp",
+    "/usr",
+    "/var",
+)
+PLAN_KEYS = ("name", "log_folder", "pack_folder", "defaults", "runs")
+RUN_KEYS = (
+    "algo",
+    "env",
+    "label",
+    "seeds",
+    "n_timesteps",
+    "save_freq",
+    "eval_freq",
+    "eval_episodes",
+    "num_threads",
+    "protocol",
+    "hyperparams",
+)
+DEFAULTS: dict[str, Any] = {
+    "seeds": [1, 2, 3],
+    "n_timesteps": None,  # the YAML's n_timesteps
+    "save_freq": 250_000,
+    "eval_freq": 50_000,
+    "eval_episodes": 128,
+    "num_threads": 1,
+    "protocol": "zoo",
+    "hyperparams": {},
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One seeded run of a plan."""
+
+    algo: str
+    env: str
+    seed: int
+    label: str
+    folder: str
+    n_timesteps: int | None
+    save_freq: int
+    eval_freq: int
+    eval_episodes: int
+    num_threads: int
+    hyperparams: dict[str, Any]
+    protocol: str = "zoo"
+
+    @property
+    def name(self) -> str:
+        return f"{self.label}/{self.env}_{self.seed}"
+
+    def command(self) -> list[str]:
+        argv = [sys.executable, "-m", "bepal_zoo.train", "--algo", self.algo, "--env", self.env]
+        argv += ["--seed", str(self.seed), "--run-folder", self.folder, "--verbose", "0"]
+        argv += ["--save-freq", str(self.save_freq), "--eval-freq", str(self.eval_freq)]
+        argv += ["--eval-episodes", str(self.eval_episodes), "--num-threads", str(self.num_threads)]
+        if self.n_timesteps:
+            argv += ["-n", str(self.n_timesteps)]
+        if self.protocol != "zoo":
+            argv += ["--protocol", self.protocol]
+        if self.hyperparams:
+            argv += ["--hyperparams", *(f"{k}:{_flow_yaml(v)}" for k, v in self.hyperparams.items())]
+        return argv
+
+
+def _flow_yaml(value: Any) -> str:
+    """``value`` as one line of YAML that ``parse_key_values`` reads back unchanged (JSON would write 1e-06,
+    which YAML 1.1 reads as a string)."""
+    return str(yaml.safe_dump(value, default_flow_style=True, width=1_000_000)).strip().removesuffix("...").strip()
+
+
+@dataclasses.dataclass
+class Plan:
+    name: str
+    log_folder: str
+    pack_folder: str | None
+    jobs: list[Job]
+
+
+def _check_keys(where: str, mapping: Any, valid: tuple[str, ...]) -> None:
+    if not isinstance(mapping, dict):
+        raise ValueError(f"{where} must be a mapping, got {mapping!r}")
+    for key in mapping:
+        if key not in valid:
+            raise choice_error(f"key in {where}", key, valid)
+
+
+def plan_root(path: str, name: str, log_folder: str | None) -> str:
+    """The absolute root of a plan's run folders (``logs/campaigns/<name>`` by default); never a system folder."""
+    root = os.path.abspath(os.path.expanduser(log_folder or os.path.join("logs", "campaigns", name)))
+    if root in SYSTEM_FOLDERS or root == os.path.expanduser("~"):
+        raise ValueError(f"log_folder of {path} is {root}: run folders go in a folder of their own, e.g. ~/bepal-runs/{name}")
+    return root
+
+
+def read_plan(path: str, log_folder: str | None = None) -> Plan:
+    """Parse and check a plan file; ``log_folder`` overrides the plan's."""
+    raw = read_yaml_mapping(path, "plan")
+    _check_keys(f"plan {path}", raw, PLAN_KEYS)
+    if not raw.get("runs"):
+        raise ValueError(f"plan {path} lists no runs (a 'runs:' list of {{algo: ..., env: ...}})")
+    name = str(raw.get("name") or os.path.splitext(os.path.basename(path))[0])
+    root = plan_root(path, name, log_folder or raw.get("log_folder"))
+    _check_keys(f"defaults of {path}", raw.get("defaults", {}), RUN_KEYS)
+    defaults = {**DEFAULTS, **raw.get("defaults", {})}
+    jobs: list[Job] = []
+    for index, entry in enumerate(raw["runs"]):
+        _check_keys(f"run {index} of {path}", entry, RUN_KEYS)
+        run = {**defaults, **entry}
+        for where, mapping in (("defaults", defaults), (f"run {index}", entry)):
+            if not isinstance(mapping.get("hyperparams") or {}, dict):
+                raise ValueError(f"hyperparams of {where} of {path} must be a mapping, got {mapping['hyperparams']!r}")
+        # a run's hyperparams add to (and override) the defaults' instead of replacing them
+        run["hyperparams"] = {**(defaults.get("hyperparams") or {}), **(entry.get("hyperparams") or {})}
+        for key in ("algo", "env"):
+            if key not in run:
+                raise ValueError(f"run {index} of {path} has no {key!r}")
+        seeds = run["seeds"]
+        if not isinstance(seeds, list) or not seeds or not all(isinstance(seed, int) for seed in seeds):
+            raise ValueError(
+                f"seeds of run {index} of {path} must be a non-empty list of integers, e.g. [1, 2, 3], got {seeds!r}"
+            )
+        for key in ("n_timesteps", "save_freq", "eval_freq", "eval_episodes", "num_threads"):
+            if not (isinstance(run[key], int) or (key == "n_timesteps" and run[key] is None)):
+                raise ValueError(f"{key} of run {index} of {path} must be an integer, got {run[key]!r}")
+        if run["algo"] not in ALGOS:
+            raise choice_error(f"algo of run {index}", run["algo"], ALGOS)
+        get_spec(run["env"])  # an unknown env id fails with the valid ones
+        if run["protocol"] not in PROTOCOLS:
+            raise choice_error(f"protocol of run {index}", run["protocol"], PROTOCOLS)
+        label = str(run.get("label") or run["algo"])
+        if "/" in label or label.startswith("."):  # a label names a folder under the log folder
+            raise ValueError(f"label of run {index} of {path} must be a plain folder name, got {label!r}")
+        for seed in seeds:
+            jobs.append(
+                Job(
+                    algo=run["algo"],
+                    env=run["env"],
+                    seed=int(seed),
+                    label=label,
+                    folder=os.path.join(root, label, f"{run['env']}_{int(seed)}"),
+                    n_timesteps=int(run["n_timesteps"]) if run["n_timesteps"] else None,
+                    save_freq=int(run["save_freq"]),
+                    eval_freq=int(run["eval_freq"]),
+                    eval_episodes=int(run["eval_episodes"]),
+                    num_threads=int(run["num_threads"]),
+                    hyperparams=dict(run["hyperparams"] or {}),
+                    protocol=str(run["protocol"]),
+                )
+            )
+    names = [job.name for job in jobs]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise ValueError(f"plan {path} lists these runs twice (give one a 'label'): {', '.join(duplicates)}")
+    pack = raw.get("pack_folder")
+    return Plan(name, root, os.path.abspath(os.path.expanduser(pack)) if pack else None, jobs)
+
+
+def select_runs(plan: Plan, patterns: list[str]) -> Plan:
+    """``plan`` with the runs whose label or ``label/env_seed`` name matches one of ``patterns`` (fnmatch)."""
+
+    def matches(job: Job, pattern: str) -> bool:
+        return fnmatch.fnmatchcase(job.label, pattern) or fnmatch.fnmatchcase(job.name, pattern)
+
+    for pattern in patterns:
+        if not any(matches(job, pattern) for job in plan.jobs):
+            labels = ", ".join(dict.fromkeys(job.label for job in plan.jobs))
+            raise ValueError(f"--only {pattern!r} matches no run of the plan; its labels: {labels} (runs: LABEL/ENV_SEED)")
+    return dataclasses.replace(plan, jobs=[job for job in plan.jobs if any(matches(job, p) for p in patterns)])
