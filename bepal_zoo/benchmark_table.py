@@ -78,6 +78,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="the permutation test's p at or below which a comparison's verdict names a side",
     )
     parser.add_argument(
+        "--replay",
+        action="store_true",
+        help="play every evaluation afresh, ignoring the runs' fresh_evaluations.json (run folders from elsewhere: "
+        "a cache is otherwise trusted where each game's first episode replays as stored)",
+    )
+    parser.add_argument(
         "--pairs",
         nargs="+",
         default=[],
@@ -111,6 +117,11 @@ def _write_page(args: argparse.Namespace) -> int:
     out_dir = args.out_dir or os.path.dirname(os.path.abspath(args.output))
     for folder in {out_dir, os.path.dirname(os.path.abspath(args.output))}:
         check_writable(folder)
+    if args.replay:
+        for run in runs:
+            cache = os.path.join(run.folder, "fresh_evaluations.json")
+            if os.path.isfile(cache):
+                os.remove(cache)
     page = build_page(runs, args, out_dir)
     with atomic_open(args.output, "w") as file:
         file.write(page)

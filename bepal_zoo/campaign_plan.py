@@ -37,6 +37,8 @@ SYSTEM_FOLDERS = (
     "/usr",
     "/var",
 )
+#: of those, the ones whose every subfolder is the system's too (a plan may still use /tmp/x or /home/me/x)
+SYSTEM_TREES = ("/bin", "/boot", "/dev", "/etc", "/lib", "/lib64", "/proc", "/run", "/sbin", "/sys", "/usr")
 PLAN_KEYS = ("name", "log_folder", "pack_folder", "defaults", "runs")
 RUN_KEYS = (
     "algo",
@@ -112,6 +114,10 @@ class Plan:
     jobs: list[Job]
 
 
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)  # YAML's true is no seed
+
+
 def _check_keys(where: str, mapping: Any, valid: tuple[str, ...]) -> None:
     if not isinstance(mapping, dict):
         raise ValueError(f"{where} must be a mapping, got {mapping!r}")
@@ -123,9 +129,30 @@ def _check_keys(where: str, mapping: Any, valid: tuple[str, ...]) -> None:
 def plan_root(path: str, name: str, log_folder: str | None) -> str:
     """The absolute root of a plan's run folders (``logs/campaigns/<name>`` by default); never a system folder."""
     root = os.path.abspath(os.path.expanduser(log_folder or os.path.join("logs", "campaigns", name)))
-    if root in SYSTEM_FOLDERS or root == os.path.expanduser("~"):
+    real = os.path.realpath(root)  # "//", "/etc/../etc", a link into /proc: where the folders would really go
+    in_tree = any(real == tree or real.startswith(tree + os.sep) for tree in SYSTEM_TREES)
+    if in_tree or {root, real} & {*SYSTEM_FOLDERS, os.path.expanduser("~")}:
         raise ValueError(f"log_folder of {path} is {root}: run folders go in a folder of their own, e.g. ~/bepal-runs/{name}")
     return root
+
+
+def _check_run(run: dict[str, Any], index: int, path: str) -> None:
+    """Raise on the first value of run ``index`` (its entry over the defaults) that a training run would refuse."""
+    for key in ("algo", "env"):
+        if key not in run:
+            raise ValueError(f"run {index} of {path} has no {key!r}")
+    seeds = run["seeds"]
+    if not isinstance(seeds, list) or not seeds or not all(_is_int(seed) for seed in seeds):
+        raise ValueError(f"seeds of run {index} of {path} must be a non-empty list of integers, e.g. [1, 2, 3], got {seeds!r}")
+    for key, least in (("n_timesteps", 1), ("save_freq", 1), ("eval_freq", 1), ("eval_episodes", 1), ("num_threads", 0)):
+        if not ((_is_int(run[key]) and run[key] >= least) or (key == "n_timesteps" and run[key] is None)):
+            none = " or null (the YAML's)" if key == "n_timesteps" else ""
+            raise ValueError(f"{key} of run {index} of {path} must be an integer >= {least}{none}, got {run[key]!r}")
+    if run["algo"] not in ALGOS:
+        raise choice_error(f"algo of run {index}", run["algo"], ALGOS)
+    get_spec(run["env"])  # an unknown env id fails with the valid ones
+    if run["protocol"] not in PROTOCOLS:
+        raise choice_error(f"protocol of run {index}", run["protocol"], PROTOCOLS)
 
 
 def read_plan(path: str, log_folder: str | None = None) -> Plan:
@@ -134,6 +161,8 @@ def read_plan(path: str, log_folder: str | None = None) -> Plan:
     _check_keys(f"plan {path}", raw, PLAN_KEYS)
     if not raw.get("runs"):
         raise ValueError(f"plan {path} lists no runs (a 'runs:' list of {{algo: ..., env: ...}})")
+    if not isinstance(raw["runs"], list):
+        raise ValueError(f"runs of plan {path} must be a list of {{algo: ..., env: ...}}, got {raw['runs']!r}")
     name = str(raw.get("name") or os.path.splitext(os.path.basename(path))[0])
     root = plan_root(path, name, log_folder or raw.get("log_folder"))
     _check_keys(f"defaults of {path}", raw.get("defaults", {}), RUN_KEYS)
@@ -147,26 +176,11 @@ def read_plan(path: str, log_folder: str | None = None) -> Plan:
                 raise ValueError(f"hyperparams of {where} of {path} must be a mapping, got {mapping['hyperparams']!r}")
         # a run's hyperparams add to (and override) the defaults' instead of replacing them
         run["hyperparams"] = {**(defaults.get("hyperparams") or {}), **(entry.get("hyperparams") or {})}
-        for key in ("algo", "env"):
-            if key not in run:
-                raise ValueError(f"run {index} of {path} has no {key!r}")
-        seeds = run["seeds"]
-        if not isinstance(seeds, list) or not seeds or not all(isinstance(seed, int) for seed in seeds):
-            raise ValueError(
-                f"seeds of run {index} of {path} must be a non-empty list of integers, e.g. [1, 2, 3], got {seeds!r}"
-            )
-        for key in ("n_timesteps", "save_freq", "eval_freq", "eval_episodes", "num_threads"):
-            if not (isinstance(run[key], int) or (key == "n_timesteps" and run[key] is None)):
-                raise ValueError(f"{key} of run {index} of {path} must be an integer, got {run[key]!r}")
-        if run["algo"] not in ALGOS:
-            raise choice_error(f"algo of run {index}", run["algo"], ALGOS)
-        get_spec(run["env"])  # an unknown env id fails with the valid ones
-        if run["protocol"] not in PROTOCOLS:
-            raise choice_error(f"protocol of run {index}", run["protocol"], PROTOCOLS)
+        _check_run(run, index, path)
         label = str(run.get("label") or run["algo"])
         if "/" in label or label.startswith("."):  # a label names a folder under the log folder
             raise ValueError(f"label of run {index} of {path} must be a plain folder name, got {label!r}")
-        for seed in seeds:
+        for seed in run["seeds"]:
             jobs.append(
                 Job(
                     algo=run["algo"],

@@ -39,7 +39,7 @@ def import_env_packages(argv: list[str]) -> None:
         try:
             importlib.import_module(module)
         except ImportError as error:
-            raise SystemExit(f"{command_name()}: error: --env-packages {module}: {error}") from None
+            exit_with_error(f"--env-packages {module}: {error}")
 
 
 def parse_command_line(build_parser: Callable[[], argparse.ArgumentParser], argv: list[str] | None) -> argparse.Namespace:
@@ -60,7 +60,11 @@ def parse_key_values(items: list[str], option: str = "--hyperparams") -> dict[st
         if ":" not in item:
             raise ValueError(f"Bad {option} item {item!r}: expected key:value")
         key, value = item.split(":", 1)
-        out[key.strip()] = yaml.safe_load(value)
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError as error:
+            problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+            raise ValueError(f"Bad {option} item {item!r}: its value is not YAML ({problem})") from None
     return out
 
 
@@ -83,14 +87,32 @@ def env_id_type(value: str) -> str:
     return value
 
 
-def positive_int(value: str) -> int:
-    """An argparse type: an integer >= 1."""
+def _int_at_least(least: int) -> Callable[[str], int]:
+    def check(value: str) -> int:
+        try:
+            number = int(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{value!r} is not an integer") from None
+        if number < least:
+            raise argparse.ArgumentTypeError(f"{number} is not >= {least}")
+        return number
+
+    return check
+
+
+#: argparse types: an integer >= 1, an integer >= 0
+positive_int = _int_at_least(1)
+non_negative_int = _int_at_least(0)
+
+
+def positive_float(value: str) -> float:
+    """An argparse type: a finite number > 0."""
     try:
-        number = int(value)
+        number = float(value)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{value!r} is not an integer") from None
-    if number < 1:
-        raise argparse.ArgumentTypeError(f"{number} is not >= 1")
+        raise argparse.ArgumentTypeError(f"{value!r} is not a number") from None
+    if not (number > 0 and number != float("inf")):
+        raise argparse.ArgumentTypeError(f"{number} is not a finite number > 0")
     return number
 
 
@@ -156,7 +178,7 @@ def add_play_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the games and of the sampled actions")
     parser.add_argument("--deterministic", action="store_true", help="greedy actions (default: sampled)")
     parser.add_argument("--device", type=torch_device, default="cpu", help="torch device of the policy (cpu, cuda, auto)")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads (0: their defaults)")
+    parser.add_argument("--num-threads", type=non_negative_int, default=1, help="torch and BLAS threads (0: their defaults)")
 
 
 # ----------------------------------------------------------------------------------------- ending a command

@@ -31,7 +31,15 @@ from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import METRIC_NAMES, EpisodeQuota, check_obs, play_team_policy
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.cli_args import add_env_packages_argument, add_run_arguments, parse_command_line, positive_int, run_command
+from bepal_zoo.cli_args import (
+    add_env_packages_argument,
+    add_run_arguments,
+    non_negative_int,
+    parse_command_line,
+    positive_float,
+    positive_int,
+    run_command,
+)
 from bepal_zoo.media import check_video, write_gif, write_video
 from bepal_zoo.cli import command_name
 from bepal_zoo.runs import run_model
@@ -42,13 +50,15 @@ def build_parser() -> argparse.ArgumentParser:
         prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     add_run_arguments(parser)
-    parser.add_argument("-n", "--n-timesteps", type=int, default=0, help="stop after this many steps (0: no limit)")
+    parser.add_argument(
+        "-n", "--n-timesteps", type=non_negative_int, default=0, help="stop after this many steps (0: no limit)"
+    )
     parser.add_argument("--n-episodes", type=positive_int, default=10, help="episodes to play")
     parser.add_argument("--n-envs", type=positive_int, default=1, help="games played at once")
     parser.add_argument("--no-render", action="store_true", help="do not print the game as text")
     parser.add_argument("--gif", default=None, metavar="PATH", help="record game 0's first episode as a GIF")
     parser.add_argument("--video", default=None, metavar="PATH", help="the same as mp4 (needs imageio and imageio-ffmpeg)")
-    parser.add_argument("--fps", type=float, default=5.0, help="frames per second of --gif and --video")
+    parser.add_argument("--fps", type=positive_float, default=5.0, help="frames per second of --gif and --video")
     add_env_packages_argument(parser)
     return parser
 

@@ -35,10 +35,11 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger, make_output_format
 
-from bepal_envs import make_vec_env
+from bepal_envs import get_spec, make_vec_env
+from bepal_envs.core import build_config
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import distributed
-from bepal_zoo.common import run_folder, safe_load
+from bepal_zoo.common import learning_code, run_folder, safe_load
 from bepal_zoo.common.callbacks import CurriculumCallback, RunCheckpointCallback, TeamEvalCallback
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.cli_args import check_device
@@ -94,6 +95,7 @@ class ExperimentManager:
         self.run_dir: str | None = getattr(args, "run_folder", None)  # --run-folder: a resumable run
         self.resumed_from: int | None = None  # steps of the checkpoint a --run-folder run continues from
         self.checkpoint_callback: RunCheckpointCallback | None = None
+        self.observation_shape: tuple[int, ...] | None = None  # the training env's, once it is made
 
     @property
     def save_path(self) -> str:
@@ -131,7 +133,7 @@ class ExperimentManager:
         if not self.run_dir:
             return None
         config_path = os.path.join(self.params_path, "config.yml")
-        run_folder.check_unchanged(self.save_path, config_path, self.saved_config, run_folder.code_fingerprint())
+        run_folder.check_unchanged(self.save_path, config_path, self.saved_config, learning_code.code_fingerprint())
         checkpoint, damaged = run_folder.readable_checkpoint(self.save_path)
         if damaged and checkpoint is None:
             raise ValueError(
@@ -140,6 +142,14 @@ class ExperimentManager:
             )
         if damaged and checkpoint is not None:
             print(f"Run {self.save_path}: {', '.join(damaged)} damaged (renamed *.damaged); continuing from {checkpoint[1]}")
+        if checkpoint and not os.path.isfile(config_path):
+            raise ValueError(
+                f"Run {self.save_path} has a checkpoint at {checkpoint[0]:,} env-steps but no {config_path}: the settings "
+                "it was started with cannot be checked; restore the file (e.g. from the plan's pack folder) or train "
+                "the run afresh in a new folder"
+            )
+        if checkpoint and not os.path.isfile(os.path.join(self.save_path, "progress.csv")):
+            print(f"Run {self.save_path}: no progress.csv; its training log starts again at {checkpoint[0]:,} env-steps")
         evaluations = os.path.join(self.save_path, "evaluations.npz")
         if checkpoint and self.args.eval_freq > 0 and checkpoint[0] >= self.args.eval_freq and not os.path.isfile(evaluations):
             raise ValueError(
@@ -184,6 +194,7 @@ class ExperimentManager:
             print(yaml.safe_dump(settings, sort_keys=True).rstrip())
             print(f"Seed: {self.seed}; run folder: {self.save_path}")
         env = self.create_envs(self.worker_n_envs)
+        self.observation_shape = env.observation_space.shape
         model_kwargs = self.worker_kwargs(self.model_kwargs)
         load_path = checkpoint[1] if checkpoint else self.args.trained_agent
         if load_path:
@@ -226,8 +237,13 @@ class ExperimentManager:
                 f"{'on' if belief else 'off'}), not one of --algo {self.algo}: pass --algo {presets[0] if presets else '...'}"
             )
         trained, wanted = objects["observation_space"].shape, env.observation_space.shape
+        trained_on = run_folder.model_env(path)
+        if trained == wanted and trained_on not in (None, self.env_id):  # pp-moving and pp-obstacles look alike
+            raise ValueError(
+                f"--trained-agent {path} was trained on {trained_on}, not --env {self.env_id}: pass --env {trained_on} "
+                f"(its observations fit {self.env_id}'s, but a run is one env's)"
+            )
         if trained != wanted:
-            trained_on = run_folder.model_env(path)
             raise ValueError(
                 f"--trained-agent {path} was trained on {trained_on or 'another env'} (observations {trained}); --env "
                 f"{self.env_id} has observations {wanted}: train on {trained_on or 'that env'}, or without -i"
@@ -249,21 +265,47 @@ class ExperimentManager:
             formats.append(make_output_format("tensorboard", tb_path))
         return Logger(self.save_path, formats)
 
+    def curriculum(self) -> dict[str, tuple[float, float, float]]:
+        """The ``curriculum`` setting as ``{field: (start, end, fraction)}``, each field and value checked
+        against the env's config now (the callback sets them at every rollout, long after the settings)."""
+        raw = self.zoo["curriculum"]
+        if not isinstance(raw, dict):
+            raise ValueError(f"curriculum must be a mapping such as {{add_rate: [0.1, 0.3, 0.5]}}, got {raw!r}")
+        spec, schedule = get_spec(self.env_id), {}
+        for name, values in raw.items():
+            try:
+                if not isinstance(values, list):
+                    raise TypeError
+                start, end, fraction = (float(v) for v in values)
+            except (TypeError, ValueError):
+                raise ValueError(f"curriculum {name}: expected [start, end, fraction] numbers, got {values!r}") from None
+            for value in (start, end):
+                try:
+                    build_config(spec.config, spec.defaults, {**self.env_kwargs, name: value})
+                except ValueError as error:
+                    raise ValueError(f"curriculum {name} (moves through fractional values): {error}") from None
+            schedule[name] = (start, end, fraction)
+        return schedule
+
     def callbacks(self, evaluation: bool = True) -> list[BaseCallback]:
         """Curriculum, and unless ``evaluation`` is off (tuning trials), checkpoints and evaluation."""
         callbacks: list[BaseCallback] = []
         if self.zoo.get("curriculum"):
-            schedule = {name: tuple(map(float, spec)) for name, spec in self.zoo["curriculum"].items()}
-            for name, spec in schedule.items():
-                if len(spec) != 3:
-                    raise ValueError(f"curriculum {name}: expected [start, end, fraction], got {list(spec)}")
-            callbacks.append(CurriculumCallback(schedule))  # type: ignore[arg-type]
+            callbacks.append(CurriculumCallback(self.curriculum()))
         if not evaluation or not self.is_main:  # rank 0 alone checkpoints and evaluates
             return callbacks
         if self.args.eval_freq > 0:
+            eval_env = self.create_envs(self.n_eval_envs, eval_env=True)
+            trained = self.observation_shape
+            if trained is not None and eval_env.observation_space.shape != trained:
+                eval_env.close()
+                raise ValueError(
+                    f"--eval-env-kwargs {self.args.eval_env_kwargs} give observations {eval_env.observation_space.shape}, "
+                    f"the model reads {trained}: evaluate with settings that keep the observation (vision, obs_encoding)"
+                )
             callbacks.append(
                 TeamEvalCallback(
-                    self.create_envs(self.n_eval_envs, eval_env=True),
+                    eval_env,
                     eval_freq=self.args.eval_freq,
                     n_eval_episodes=self.args.eval_episodes,
                     log_path=self.save_path,
@@ -293,7 +335,7 @@ class ExperimentManager:
         with open(os.path.join(self.params_path, "command.txt"), "a" if self.resumed_from is not None else "w") as file:
             file.write(" ".join(["python -m bepal_zoo.train", *map(shlex.quote, self.argv)]) + "\n")
         if self.run_dir:
-            run_folder.save_code_fingerprint(self.save_path, run_folder.code_fingerprint())
+            run_folder.save_code_fingerprint(self.save_path, learning_code.code_fingerprint())
 
     def learn(self, model: BEPAL, callbacks: list[BaseCallback] | None = None) -> None:
         """Train to ``n_timesteps`` (a resumed run: the steps still missing), then save the final model.

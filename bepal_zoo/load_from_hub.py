@@ -90,7 +90,15 @@ def repo_files(snapshot: str) -> list[str]:
 def cached_file(snapshot: str, name: str) -> str:
     """The real path of the snapshot's file ``name``: a snapshot's files are links to the blobs of its repo's
     cache folder (``models--<org>--<name>``), and a link that leads anywhere else (a crafted cache) is refused."""
-    repo_folder = os.path.realpath(os.path.join(snapshot, os.pardir, os.pardir))
+    snapshot = os.path.normpath(snapshot)
+    # the repo folder from the snapshot's own path, not through it: a snapshot folder that is itself a link
+    # would carry the "repo folder" along to wherever it leads
+    repo_folder = os.path.realpath(os.path.dirname(os.path.dirname(snapshot)))
+    if os.path.islink(snapshot):
+        raise ValueError(
+            f"the cached snapshot {snapshot} is a link (to {os.path.realpath(snapshot)}), not a folder the Hub wrote: "
+            "delete the cache folder and download again"
+        )
     path = os.path.realpath(os.path.join(snapshot, *name.split("/")))
     if not path.startswith(repo_folder + os.sep) or not os.path.isfile(path):
         raise ValueError(

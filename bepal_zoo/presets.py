@@ -86,11 +86,16 @@ def parse_schedule(key: str, value: Any) -> Any:
             "step": step_schedule,
             "sigmoid": sigmoid_schedule,
         }
-        if kind in builders and isinstance(args, list):
-            return builders[kind](*map(float, args))
+        if kind in builders and isinstance(args, list) and len(args) == 2:
+            try:
+                numbers = [float(a) for a in args]
+            except (TypeError, ValueError):
+                numbers = []
+            if len(numbers) == 2 and all(map(math.isfinite, numbers)) and not (kind == "sigmoid" and numbers[1] <= 0):
+                return builders[kind](*numbers)
     raise ValueError(
         f"Bad schedule for {key}: {value!r}; use a number, 'lin_<x>', "
-        "{linear: [a, b]}, {step: [v, until]} or {sigmoid: [center, width]}"
+        "{linear: [a, b]}, {step: [v, until]} or {sigmoid: [center, width > 0]} (two finite numbers)"
     )
 
 

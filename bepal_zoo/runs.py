@@ -9,7 +9,7 @@ import sys
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-import yaml
+from bepal_zoo.common.yaml_files import read_yaml_mapping
 
 if TYPE_CHECKING:
     from bepal_zoo.bepal.bepal import BEPAL
@@ -115,9 +115,11 @@ def run_env_kwargs(run: str, env_id: str) -> dict[str, Any]:
     if not os.path.isfile(path):
         print(f"No {path}: playing {env_id} with its default settings", file=sys.stderr)
         return {}
-    with open(path) as file:
-        config = yaml.safe_load(file) or {}
-    kwargs = dict(config.get("env_kwargs") or {})
+    config = read_yaml_mapping(path, "the run's settings")
+    kwargs = config.get("env_kwargs") or {}
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"the run's settings {path}: env_kwargs must be a mapping, got {kwargs!r}")
+    kwargs = dict(kwargs)
     kwargs.pop("n_workers", None)
     return kwargs
 
@@ -191,6 +193,9 @@ def find_runs(folders: list[str], envs: list[str] | None = None) -> list[Run]:
             if not os.path.basename(folder).startswith(f"{env}_") or (envs and env not in envs):
                 continue  # best_model.zip, checkpoints, other envs
             status = read_status(folder)
+            if not status and os.path.isfile(os.path.join(folder, "status.json")):  # unreadable: may be unfinished
+                print(f"Skipping {folder}: its status.json cannot be read (resume the run to rewrite it)", file=sys.stderr)
+                continue
             if status and status.get("finished") is not True:  # ("no" is not finished)
                 continue
             config = _read_yaml(os.path.join(folder, env, "config.yml"))
@@ -204,7 +209,4 @@ def find_runs(folders: list[str], envs: list[str] | None = None) -> list[Run]:
 
 
 def _read_yaml(path: str) -> dict[str, Any]:
-    if not os.path.isfile(path):
-        return {}
-    with open(path) as file:
-        return dict(yaml.safe_load(file) or {})
+    return read_yaml_mapping(path, "the run's record") if os.path.isfile(path) else {}

@@ -86,21 +86,21 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--verbose", type=int, default=1, choices=[0, 1, 2])
     tuning = parser.add_argument_group("hyperparameter tuning (Optuna)")
     tuning.add_argument("-optimize", "--optimize-hyperparameters", action="store_true", help="run an Optuna study")
-    tuning.add_argument("--n-trials", type=int, default=50, help="trials this process runs")
+    tuning.add_argument("--n-trials", type=positive_int, default=50, help="trials this process runs")
     tuning.add_argument(
         "--max-total-trials",
         type=int,
         default=None,
         help="finished (complete or pruned) trials the study should hold; a restart runs only the missing ones",
     )
-    tuning.add_argument("--n-jobs", type=int, default=1, help="trials run in parallel threads")
+    tuning.add_argument("--n-jobs", type=positive_int, default=1, help="trials run in parallel threads")
     tuning.add_argument("--sampler", default="tpe", choices=list(SAMPLERS))
     tuning.add_argument("--pruner", default="median", choices=list(PRUNERS))
     tuning.add_argument(
         "--search-space", default="all", choices=list(SEARCH_SPACES), help="tune every setting, or the belief weights alone"
     )
     tuning.add_argument("--n-startup-trials", type=int, default=5, help="random trials before the sampler models")
-    tuning.add_argument("--n-evaluations", type=int, default=10, help="evaluations (pruning points) per trial")
+    tuning.add_argument("--n-evaluations", type=positive_int, default=10, help="evaluations (pruning points) per trial")
     tuning.add_argument("--storage", default=None, help="sqlite:///f.db, postgresql://..., or a journal file path")
     tuning.add_argument("--study-name", default=None, help="study name (default <algo>_<env>)")
     tuning.add_argument("--trial-id", type=int, default=None, help="train with the settings of this stored trial")
@@ -139,6 +139,7 @@ def train(argv: list[str] | None = None) -> str:
             if args.run_folder and args.trained_agent:
                 raise ValueError("--run-folder continues its own checkpoints; it cannot be combined with --trained-agent")
         if args.optimize_hyperparameters:
+            run_folder.check_writable(os.path.join(args.log_folder, args.algo))  # the report, before the trials
             manager.setup_threads()
             with settings_errors():
                 tuner = Tuner(manager)
@@ -169,6 +170,8 @@ def main() -> None:
     """The command: a settings error is one ``error:`` line and exit status 2, as argparse's own errors."""
 
     def interrupt(signum: int, _frame: object) -> None:  # SIGTERM or Ctrl-C: checkpoint and stop
+        for other in (signal.SIGTERM, signal.SIGINT):  # a second signal must not cut the checkpoint being written
+            signal.signal(other, signal.SIG_IGN)
         raise Interrupted(signum)
 
     # SIGINT too: a process started in the background (``cmd &``) inherits it ignored, and campaigns stop

@@ -17,13 +17,16 @@ values to the others, evaluates, and sends its prune decision at every evaluatio
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import os
 import random
 import re
+import signal
 import socket
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Callable
@@ -44,6 +47,7 @@ from bepal_zoo.common import distributed
 from bepal_zoo.common.callbacks import TeamEvalCallback
 from bepal_zoo.hyperparams_opt import check_search_space, convert_params, sample_params
 from bepal_zoo.common.extras import pyplot
+from bepal_zoo.cli import command_name
 
 SAMPLERS = ("tpe", "random", "cmaes")
 #: the trials that count against --max-total-trials (a failed one, its worker killed or stopped, does not)
@@ -164,13 +168,22 @@ def check_storage_url(url: str | None) -> None:
 
 
 def make_storage(url: str | None) -> BaseStorage | None:
-    """An SQLAlchemy URL (SQLite, PostgreSQL, ...) or a journal file path; None: in memory, with a warning."""
+    """An SQLAlchemy URL (SQLite, PostgreSQL, ...) or a journal file path; None: in memory, with a warning.
+    A storage that cannot be opened (no server, a missing folder, a folder as the journal) is one ``ValueError``."""
+    from sqlalchemy.exc import SQLAlchemyError
+
     if not url:
         warnings.warn("No --storage: the study lives in memory and is lost when this process ends", stacklevel=2)
         return None
-    if "://" in url:
-        return _rdb_storage(url)
-    return JournalStorage(JournalFileBackend(url))
+    try:
+        if "://" in url:
+            return _rdb_storage(url)
+        if os.path.isdir(url):
+            raise IsADirectoryError(f"{url} is a folder; a journal storage is a file path")
+        return JournalStorage(JournalFileBackend(url))
+    except (SQLAlchemyError, OSError) as error:
+        reason = str(getattr(error, "orig", None) or error).strip().splitlines()[0][:200]
+        raise ValueError(f"--storage {url!r} cannot be opened: {reason}") from None
 
 
 def _rdb_storage(url: str, attempts: int = 5) -> RDBStorage:
@@ -234,8 +247,11 @@ class Tuner:
             )
         check_storage_url(self.args.storage)
         self.interrupted: KeyboardInterrupt | None = None
-        # before any trial: a space the preset cannot take would fail every trial, and the study "succeed"
+        self.in_trial = False  # a trial's own code runs: an interrupt stops it there, else after Optuna's bookkeeping
+        # before any trial: a space the preset cannot take, or a bad curriculum, would fail every trial
         check_search_space(manager.algo, getattr(self.args, "search_space", "all"))
+        if manager.zoo.get("curriculum"):
+            manager.curriculum()
 
     def create_study(self) -> optuna.Study:
         args, seed = self.args, self.manager.seed
@@ -254,18 +270,25 @@ class Tuner:
 
     def objective(self, trial: optuna.Trial) -> float:
         manager = self.manager
-        trial.set_user_attr("worker", worker_name())
-        raw = sample_params(trial, manager.algo, manager.env_id, getattr(self.args, "search_space", "all"))
-        # the YAML form (optimizer names, not classes), ready for hyperparams/<algo>.yml
-        trial.set_user_attr("hyperparams", yaml.safe_dump(convert_params(raw, manager.hyperparams.get("policy_kwargs"))))
-        distributed.broadcast_object(raw)  # the other workers train the same trial
-        try:
+        if self.interrupted is not None:  # asked for just before the stop: this trial fails at once
+            trial.set_user_attr("interrupted", True)
+            trial.study.stop()
+            return float("nan")
+        try:  # an interrupt may come while the trial is drawn, too
+            self.in_trial = True
+            trial.set_user_attr("worker", worker_name())
+            raw = sample_params(trial, manager.algo, manager.env_id, getattr(self.args, "search_space", "all"))
+            # the YAML form (optimizer names, not classes), ready for hyperparams/<algo>.yml
+            trial.set_user_attr("hyperparams", yaml.safe_dump(convert_params(raw, manager.hyperparams.get("policy_kwargs"))))
+            distributed.broadcast_object(raw)  # the other workers train the same trial
             return self.run_trial(raw, trial)
         except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM: this trial fails, the study stops after it
             self.interrupted = interrupt
             trial.set_user_attr("interrupted", True)
             trial.study.stop()
             return float("nan")  # what Optuna marks failed in one line (an exception it logs with its traceback)
+        finally:
+            self.in_trial = False
 
     def run_trial(self, raw: dict[str, Any], trial: optuna.Trial | None) -> float:
         """Train with the sampled values ``raw``; ``trial`` None on workers other than rank 0."""
@@ -311,6 +334,7 @@ class Tuner:
         if getattr(self.args, "max_total_trials", None) is not None:
             n_trials = max(self.args.max_total_trials - len(study.get_trials(states=FINISHED)), 0)
             print(f"Study {self.study_name}: {self.args.max_total_trials - n_trials} finished trials, {n_trials} to run")
+        handlers = self._interrupts_between_trials(study) if self.args.n_jobs == 1 else {}
         try:
             study.optimize(
                 self.objective,
@@ -319,9 +343,11 @@ class Tuner:
                 catch=(FloatingPointError, ValueError, RuntimeError),
                 gc_after_trial=True,
             )
-        except KeyboardInterrupt as interrupt:  # between trials, or in the main thread of --n-jobs > 1
+        except KeyboardInterrupt as interrupt:  # in the main thread of --n-jobs > 1
             self.interrupted = interrupt
         finally:
+            for signum, handler in handlers.items():
+                signal.signal(signum, handler)
             distributed.broadcast_object(None)  # the other workers stop following
         self.report(study)
         if self.interrupted is not None:
@@ -335,6 +361,26 @@ class Tuner:
             raise SystemExit(getattr(self.interrupted, "exit_status", 130)) from None
         return study
 
+    def _interrupts_between_trials(self, study: optuna.Study) -> dict[int, Any]:
+        """Make Ctrl-C / SIGTERM stop a trial's own code (it fails, saying so) but never Optuna's bookkeeping of
+        a trial (a trial it had created would stay "running" in the storage): there they stop the study once
+        Optuna is done. Returns the handlers to put back."""
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+        previous: dict[int, Any] = {}
+
+        def interrupt(signum: int, frame: Any) -> None:
+            first = self.interrupted is None
+            self.interrupted = self.interrupted or _interrupt(signum)
+            if self.in_trial and first:  # (a second signal must not cut the failed trial's record)
+                raise self.interrupted
+            with contextlib.suppress(RuntimeError):  # (outside optimize's loop: nothing to stop)
+                study.stop()
+
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, interrupt)
+        return previous
+
     # ------------------------------------------------------------------------------------------ reports
     def report(self, study: optuna.Study) -> None:
         folder = os.path.join(self.args.log_folder, self.manager.algo)
@@ -344,12 +390,24 @@ class Tuner:
         print(f"Trials: {len(study.trials)} ({path})")
         completed = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
         if not completed:
-            print("No trial completed")
-            return
+            failed = sum(t.state == optuna.trial.TrialState.FAIL for t in study.trials)
+            print(
+                f"{command_name()}: error: no trial of study {self.study_name} completed ({failed} failed, "
+                f"{len(study.trials) - failed} pruned or running; the errors are in the log above, the trials in {path})",
+                file=sys.stderr,
+            )
+            raise SystemExit(1)  # a study that found nothing is no success
         best = study.best_trial
         print(f"Best trial: #{best.number}, {self.score[0]} = {best.value:.4g}")
         print(best_trial_yaml(self.manager.env_id, best))
         save_plots(study, os.path.join(folder, self.study_name))
+
+
+def _interrupt(signum: int) -> KeyboardInterrupt:
+    """What the command's own handler raises for ``signum`` (its exit status: 130 for Ctrl-C, 143 for SIGTERM)."""
+    from bepal_zoo.exp_manager import Interrupted
+
+    return Interrupted(signum)
 
 
 def write_report(study: optuna.Study, path: str) -> None:
@@ -376,7 +434,10 @@ def best_trial_yaml(env_id: str, trial: optuna.trial.FrozenTrial) -> str:
 
 def trial_hyperparams(storage: str, study_name: str, trial_id: int) -> dict[str, Any]:
     """The converted settings of trial ``trial_id`` of a stored study (``--trial-id``)."""
-    study = optuna.load_study(study_name=study_name, storage=make_storage(storage) or storage)
+    try:
+        study = optuna.load_study(study_name=study_name, storage=make_storage(storage) or storage)
+    except KeyError:  # Optuna: "Record does not exist."
+        raise ValueError(f"--study-name {study_name!r}: no such study in --storage {storage}") from None
     matches = [t for t in study.trials if t.number == trial_id]
     if not matches:
         raise ValueError(f"Study {study_name!r} has no trial {trial_id}; it has 0..{len(study.trials) - 1}")

@@ -108,7 +108,7 @@ def test_a_batch_larger_than_the_rollout_or_an_uneven_one_is_warned():
         (["--env-kwargs", "vision:1.5"], "PredatorPreyConfig.vision must be an integer >= 0, got 1.5"),
         (["--env-kwargs", "colour:red"], "Unknown override for PredatorPreyConfig: 'colour'"),
         (["-i", "missing.zip"], "--trained-agent 'missing.zip' is not a file"),
-        (["--hyperparams", "curriculum:{vision: [1]}"], "curriculum vision: expected [start, end, fraction], got [1.0]"),
+        (["--hyperparams", "curriculum:{vision: [1]}"], "curriculum vision: expected [start, end, fraction] numbers, got [1]"),
         (["--hyperparams", "oops"], "--hyperparams"),
         (
             ["--hyperparams", "policy_kwargs:{hidden_size:0}"],

@@ -7,6 +7,7 @@ downloads run the real ``snapshot_download`` on a Hugging Face cache built from 
 
 import hashlib
 import os
+import shutil
 import types
 from pathlib import Path
 
@@ -225,3 +226,21 @@ def test_a_crafted_cache_whose_links_lead_outside_it_is_refused(hub, tmp_path):
     with pytest.raises(ValueError, match=r"progress.csv of the cached snapshot .* leads to .*secret.txt, outside"):
         load_from_hub(argv)
     assert not (zoo / "bepal").exists() or not any((zoo / "bepal").rglob("*.csv"))
+
+
+def test_a_cached_snapshot_that_is_itself_a_link_is_refused(hub, tmp_path):
+    """The snapshot folder linked elsewhere would carry the repo's cache folder along (its files would all look
+    inside it): refused, and nothing is copied."""
+    cache = tmp_path / "cache"
+    commit = cache_repo(hub.local, cache, f"{ORG}/bepal-pp")
+    snapshot = cache / f"models--{ORG}--bepal-pp" / "snapshots" / commit
+    elsewhere = tmp_path / "elsewhere"
+    shutil.copytree(snapshot, elsewhere)  # the files themselves, outside the cache
+    (elsewhere / "progress.csv").write_text("not the Hub's")
+    shutil.rmtree(snapshot)
+    snapshot.symlink_to(elsewhere, target_is_directory=True)
+    zoo = tmp_path / "zoo"
+    argv = ["--algo", "bepal", "--env", "pp", "-orga", ORG, "-f", str(zoo), "--cache-dir", str(cache)]
+    with pytest.raises(ValueError, match=r"the cached snapshot .* is a link"):
+        load_from_hub(argv)
+    assert not any(zoo.rglob("*.csv")) if zoo.exists() else True

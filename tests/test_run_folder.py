@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bepal_zoo import BEPAL
-from bepal_zoo.common import callbacks, run_folder
+from bepal_zoo.common import callbacks, learning_code, run_folder
 from bepal_zoo.train import train
 
 TINY = ["--hyperparams", "n_envs:8", "batch_size:4", "--eval-episodes", "8", "--verbose", "0", "--num-threads", "1"]
@@ -74,9 +74,9 @@ def test_a_run_started_otherwise_is_refused_naming_the_difference(tmp_path, monk
         run(folder, "--hyperparams", "n_envs:8", "batch_size:4", "learning_rate:0.0005")
     with pytest.raises(ValueError, match=r"setting seed: 3 -> 4"):
         run(folder, "--seed", "4")
-    real = run_folder.code_fingerprint()
+    real = learning_code.code_fingerprint()
     changed = {**real, "bepal_zoo/bepal/bepal.py": "0" * 16}
-    monkeypatch.setattr(run_folder, "code_fingerprint", lambda: changed)
+    monkeypatch.setattr(learning_code, "code_fingerprint", lambda: changed)
     with pytest.raises(ValueError, match=r"code bepal_zoo/bepal/bepal.py changed"):
         run(folder)
 
@@ -84,11 +84,11 @@ def test_a_run_started_otherwise_is_refused_naming_the_difference(tmp_path, monk
 def test_code_fingerprint_ignores_docstrings_and_comments_but_not_code(tmp_path):
     module = tmp_path / "m.py"
     module.write_text('def f():\n    """Doc."""\n    return 1\n')
-    before = run_folder.code_fingerprint((module,))
+    before = learning_code.code_fingerprint((module,))
     module.write_text('def f():\n    """Other doc."""\n    # a comment\n    return 1\n')
-    assert run_folder.code_fingerprint((module,)) == before
+    assert learning_code.code_fingerprint((module,)) == before
     module.write_text("def f():\n    return 2\n")
-    assert run_folder.code_fingerprint((module,)) != before
+    assert learning_code.code_fingerprint((module,)) != before
 
 
 def test_atomic_open_leaves_nothing_under_the_final_name_when_writing_fails(tmp_path):
@@ -119,7 +119,7 @@ def test_a_compact_model_plays_as_the_full_one_and_can_train_on(tmp_path):
 
 
 def test_a_module_that_no_longer_counts_as_learning_code_does_not_block_a_resume(tmp_path):
-    code = run_folder.code_fingerprint()
+    code = learning_code.code_fingerprint()
     run_folder.save_code_fingerprint(str(tmp_path), {**code, "bepal_zoo/utils.py": "0" * 16})
     run_folder.check_unchanged(str(tmp_path), str(tmp_path / "none.yml"), {}, code)  # no error
     with pytest.raises(ValueError, match=r"code bepal_zoo/common/policies\.py changed"):
@@ -131,8 +131,8 @@ def test_a_module_that_no_longer_counts_as_learning_code_does_not_block_a_resume
 def test_a_module_listed_as_learning_the_same_continues_a_run_and_no_other_does(tmp_path):
     """EQUIVALENT_CODE: a run recorded under a module's earlier, equivalent version continues under this one
     (every listed module is equivalent to what this checkout has); any other version still blocks the resume."""
-    code = run_folder.code_fingerprint()
-    for name, groups in run_folder.EQUIVALENT_CODE.items():
+    code = learning_code.code_fingerprint()
+    for name, groups in learning_code.EQUIVALENT_CODE.items():
         stale = f"{name}: this checkout's hash is in no group: add it where the change learns the same, else drop it"
         assert any(code[name] in group for group in groups), stale
         (earlier,) = [h for group in groups if code[name] in group for h in sorted(group) if h != code[name]][:1]

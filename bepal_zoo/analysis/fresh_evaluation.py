@@ -55,6 +55,8 @@ def fresh_evaluation(
                 raise ValueError(
                     f"{cache_path} is not valid JSON ({error}): delete it to play the evaluations again"
                 ) from None
+        if not isinstance(cache, dict) or not all(isinstance(v, dict) for v in cache.values()):
+            raise ValueError(f"{cache_path} is not an evaluation cache (a JSON mapping): delete it to play them again")
     setting = f"{eval_env}|{'greedy' if deterministic else 'stochastic'}|{n_episodes}|{seed}|{n_envs}|"
     key = setting + policy_hash(run.model)
     if progress is not None:

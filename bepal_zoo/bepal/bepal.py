@@ -9,7 +9,7 @@ Loss (all terms mean-reduced over the valid agent-steps)::
 ``n_epochs=1`` and ``clip_range=None`` is A2C (with ``gamma=1, gae_lambda=1`` the authors' REINFORCE with a
 learned baseline); ``clip_range`` set and ``n_epochs > 1`` is PPO.
 
-One module past ~450 lines on purpose: it is learning code (``run_folder.LEARNING_CODE``), and moving code
+One module past ~450 lines on purpose: it is learning code (``learning_code.LEARNING_CODE``), and moving code
 between learning modules changes the fingerprint every run in progress checks; the update is one loss, read
 top to bottom.
 """
@@ -506,8 +506,17 @@ class BEPAL(OnPolicyAlgorithm):
     ) -> SelfBEPAL:
         """SB3's ``load`` without unpickling anything from the file (``bepal_zoo.common.safe_load``): every
         pickled setting is rebuilt from plain data; ``custom_objects`` still replaces any key."""
+        import pickle
+
         from bepal_zoo.common.safe_load import read_data, safe_custom_objects
 
         data, path = read_data(path)
         objects = {**safe_custom_objects(data, cls.policy_aliases), **(custom_objects or {})}
-        return super().load(path, env, device, objects, print_system_info, force_reset, **kwargs)
+        try:
+            return super().load(path, env, device, objects, print_system_info, force_reset, **kwargs)
+        except pickle.UnpicklingError as error:  # torch.load(weights_only=True) met something other than tensors
+            name = path if isinstance(path, str) else "the model file"
+            raise ValueError(
+                f"{name}: its weights hold Python objects, which loading does not unpickle "
+                f"({str(error).splitlines()[0][:120]}); not a model this code saved"
+            ) from None

@@ -12,7 +12,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.evaluation import evaluate_team_policy
-from bepal_zoo.common.run_folder import atomic_save_model, atomic_savez, snapshot_best, write_status
+from bepal_zoo.common.run_folder import atomic_save_model, atomic_savez, signals_deferred, snapshot_best, write_status
 
 # status.json is rewritten (with an fsync) at most this often between checkpoints: a paper-protocol run ends a
 # rollout every ~0.1 s, and writing at each took ~2 % of its training time
@@ -103,6 +103,16 @@ class TeamEvalCallback(BaseCallback):
         if self.verbose >= 1:
             metrics = "  ".join(f"{k}={v.mean():.3f}" for k, v in results.items() if k not in ("r", "l"))
             print(f"Eval num_timesteps={self.num_timesteps}, team return={mean_reward:.2f}  {metrics}")
+        with signals_deferred():  # an interrupt lands after both: the best model always has its recorded score
+            self._record(mean_reward)
+        if self.callback_after_eval is not None:
+            self.continue_training = self.callback_after_eval.on_step() and self.continue_training
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        self.logger.dump(self.num_timesteps)
+        return results
+
+    def _record(self, mean_reward: float) -> None:
+        """Write ``evaluations.npz`` and, for a new best, ``best_model.zip``."""
         if self.log_path is not None:
             os.makedirs(self.log_path, exist_ok=True)
             arrays = {
@@ -118,11 +128,6 @@ class TeamEvalCallback(BaseCallback):
                 atomic_save_model(self.model, os.path.join(self.best_model_save_path, "best_model"))
             if self.callback_on_new_best is not None:
                 self.continue_training = self.callback_on_new_best.on_step() and self.continue_training
-        if self.callback_after_eval is not None:
-            self.continue_training = self.callback_after_eval.on_step() and self.continue_training
-        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
-        self.logger.dump(self.num_timesteps)
-        return results
 
 
 class CurriculumCallback(BaseCallback):
@@ -175,6 +180,7 @@ class RunCheckpointCallback(BaseCallback):
         return True
 
     def save_checkpoint(self) -> str:
+        self.num_timesteps = self.model.num_timesteps  # an interrupt may come before this callback's step counted
         path = os.path.join(self.save_path, f"rl_model_{self.num_timesteps}_steps.zip")
         atomic_save_model(self.model, path)
         snapshot_best(self.save_path, path)  # a resume from here puts this best model back

@@ -11,7 +11,7 @@ Belief decoders read f (vector) and ``[f ; c]`` (grid); they exist only when ask
 training loss calls them: ``predict()`` and rollouts never do (shipped agents keep them, so their beliefs can
 be decoded).
 
-One module past ~450 lines on purpose: it is learning code (``run_folder.LEARNING_CODE``), and moving code
+One module past ~450 lines on purpose: it is learning code (``learning_code.LEARNING_CODE``), and moving code
 between learning modules changes the fingerprint every run in progress checks; the base class and its
 four small subclasses read best side by side.
 """

@@ -13,13 +13,10 @@ fingerprint of the modules that shape learning) and refuses to continue if eithe
 
 from __future__ import annotations
 
-import ast
 import contextlib
 import errno
 import csv
 import fcntl
-import functools
-import hashlib
 import io
 import json
 import os
@@ -28,51 +25,48 @@ import tempfile
 import time
 import zipfile
 from collections.abc import Iterator
-from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 import yaml
 from stable_baselines3.common.logger import CSVOutputFormat
 
-import bepal_envs
+from bepal_zoo.common.learning_code import same_learning
 from bepal_zoo.common.yaml_files import read_yaml_mapping
 
 CHECKPOINT_PATTERN = re.compile(r"rl_model_(\d+)_steps\.zip")
 STATUS_FILE, CODE_FILE, LOCK_FILE = "status.json", "code.yml", ".lock"
 
-# What shapes learning: the algorithm and policies, their networks, buffers and gradient exchange, and the
-# simulators. The settings plumbing (reading YAML, presets, schedules) is checked through what it produces,
-# the recorded settings; evaluation, logging and run-folder code may change under a running campaign, and so
-# may the envs' one-game PettingZoo face, which training never steps (NOT_LEARNING_CODE). A module that
-# leaves the fingerprint is not compared for runs that recorded it.
-_ZOO = Path(__file__).resolve().parent.parent
-_ENVS = Path(bepal_envs.__file__).resolve().parent
-_COMMON = _ZOO / "common"
-LEARNING_CODE = (
-    _ZOO / "bepal",
-    *(_COMMON / name for name in ("belief.py", "buffers.py", "comm.py", "distributed.py", "policies.py", "type_aliases.py")),
-    _ENVS,
-)
-NOT_LEARNING_CODE = (_ENVS / "parallel_env.py",)
-#: versions of a learning module that learn the same: a change that leaves a seeded run bit-identical
-#: (``docs/developer.md``) lists its module's old and new hash here, so the runs in progress continue
-EQUIVALENT_CODE: dict[str, tuple[frozenset[str], ...]] = {
-    # TeamVecEnv.step gives SB3's team rewards, BEPAL trains on step_team's per-agent ones (the same values)
-    "bepal_envs/vec_env.py": (frozenset({"c20ea27a6cd802b8", "994e835e2cd7f751"}),),
-    "bepal_zoo/bepal/bepal.py": (frozenset({"4e9d962bb42787ed", "590d12c8b85b28bf"}),),
-    # an object action array (core) and a bad n_envs (registry) are one clear error; valid input steps the same
-    "bepal_envs/core.py": (frozenset({"943c46666d145fdd", "eb3ca74a65ae12a9"}),),
-    "bepal_envs/registry.py": (frozenset({"5ef5749a3e112b37", "90a32b3066120641"}),),
-}
-
-
-def same_learning(name: str, recorded: str | None, current: str) -> bool:
-    """Whether module ``name`` recorded as ``recorded`` learns as ``current`` does (equal, or listed as equivalent)."""
-    return recorded == current or any({recorded, current} <= group for group in EQUIVALENT_CODE.get(name, ()))
-
 
 # ----------------------------------------------------------------------------------------- atomic writes
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """SIGINT and SIGTERM held back while the block writes files that must agree (an evaluation and its best
+    model): their handlers run as the block ends. (Handlers swapped, not a signal mask: a mask holds only the
+    main thread's signals, and torch's threads would take them.) A no-op off the main thread."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+    previous: dict[int, Any] = {
+        s: signal.signal(s, lambda signum, _frame: pending.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)
+    }
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if pending:
+            handler = previous[pending[0]]
+            if callable(handler):
+                handler(pending[0], None)
+            elif handler == signal.SIG_DFL:
+                os.kill(os.getpid(), pending[0])
+
+
 @contextlib.contextmanager
 def atomic_open(path: str, mode: str = "wb") -> Iterator[IO[Any]]:
     """A file object whose content appears under ``path`` only once it is complete (temp file + rename)."""
@@ -205,7 +199,7 @@ def readable_checkpoint(folder: str) -> tuple[tuple[int, str] | None, list[str]]
     for steps, path in reversed(checkpoints(folder)):
         try:
             with zipfile.ZipFile(path) as archive:
-                if archive.testzip() is None and "data" in archive.namelist():
+                if archive.testzip() is None and "data" in archive.namelist() and _weights_load(archive):
                     return (steps, path), damaged
         except (zipfile.BadZipFile, OSError, EOFError):
             pass
@@ -214,13 +208,37 @@ def readable_checkpoint(folder: str) -> tuple[tuple[int, str] | None, list[str]]
     return None, damaged
 
 
+def _weights_load(archive: zipfile.ZipFile) -> bool:
+    """Whether the checkpoint's policy weights load as plain tensors (``torch.load(weights_only=True)``, as
+    ``BEPAL.load`` reads them): a pickle there is refused by loading, so the checkpoint cannot be resumed."""
+    import pickle
+
+    import torch as th
+
+    if "policy.pth" not in archive.namelist():
+        return False
+    try:
+        th.load(io.BytesIO(archive.read("policy.pth")), map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError):
+        return False
+    return True
+
+
 def load_evaluations(folder: str, until: int | None = None) -> dict[str, list[Any]]:
     """``evaluations.npz`` of ``folder`` as :class:`TeamEvalCallback` history lists, cut to steps <= ``until``."""
     path = os.path.join(folder, "evaluations.npz")
     if not os.path.isfile(path):
         return {"timesteps": []}
-    with np.load(path) as data:
-        arrays = {key: data[key] for key in data.files}
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {key: data[key] for key in data.files}
+        if "timesteps" not in arrays:
+            raise ValueError("it has no 'timesteps' array")
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
+        reason = "it holds Python objects, which are not read" if "pickled" in str(error) else str(error).splitlines()[0]
+        raise ValueError(
+            f"{path} cannot be read ({reason}): restore it, or move it away to start the run's curve anew"
+        ) from None
     keep = arrays["timesteps"] <= (np.inf if until is None else until)
     names = {"results": "r", "ep_lengths": "l"}
     return {names.get(key, key): list(values[keep]) for key, values in arrays.items()}
@@ -236,10 +254,19 @@ def truncate_progress(path: str, until: int) -> None:
         return
     header, body = rows[0], rows[1:]
     column = header.index("time/total_timesteps") if "time/total_timesteps" in header else None
+    body = [row for row in body if len(row) == len(header)]  # a row cut short when the run was killed: its step is lost
     if column is not None:
-        body = [row for row in body if row[column] == "" or float(row[column]) <= until]
+        body = [row for row in body if row[column] == "" or _step_of(row[column]) <= until]
     with atomic_open(path, "w") as file:
         csv.writer(file, lineterminator="\n").writerows([header, *body])
+
+
+def _step_of(text: str) -> float:
+    """A logged step count; a garbled one counts as after every checkpoint (its row is dropped)."""
+    try:
+        return float(text)
+    except ValueError:
+        return float("inf")
 
 
 class AppendingCSVOutputFormat(CSVOutputFormat):
@@ -256,47 +283,6 @@ class AppendingCSVOutputFormat(CSVOutputFormat):
 
 
 # ------------------------------------------------------------------------------------- what was started
-def code_fingerprint(paths: tuple[Path, ...] = LEARNING_CODE) -> dict[str, str]:
-    """``{module path: hash}`` of the learning code, from its syntax tree without docstrings: comments,
-    formatting and docstrings may change under a running campaign, code may not."""
-    files = sorted(f for p in paths for f in ([p] if p.is_file() else p.rglob("*.py")) if f not in NOT_LEARNING_CODE)
-    return {_module_name(f): _tree_hash(f) for f in files}
-
-
-def _module_name(path: Path) -> str:
-    for root in (_ZOO, _ENVS):
-        if path.is_relative_to(root):
-            return str(Path(root.name) / path.relative_to(root))
-    return str(path)
-
-
-# Methods that build a model from a file rather than train one: how a zip is read (safely) may change under
-# a running campaign; what is loaded into the model (set_parameters) still counts.
-NOT_LEARNING_METHODS = ("load",)
-
-
-def _tree_hash(path: Path) -> str:
-    return _source_tree_hash(path.read_text())
-
-
-@functools.lru_cache(maxsize=256)
-def _source_tree_hash(source: str) -> str:
-    """The hash of a module's syntax tree (parsing the learning code took ~0.6 s per fingerprint, twice per run
-    start: the tests start many runs in one process), cached on the source text itself."""
-    tree = ast.parse(source)
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ClassDef):
-            node.body = [n for n in node.body if not (isinstance(n, ast.FunctionDef) and n.name in NOT_LEARNING_METHODS)] or [
-                ast.Pass()
-            ]
-    for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
-            if isinstance(body[0].value.value, str):
-                node.body = body[1:] or [ast.Pass()]  # type: ignore[attr-defined]
-    return hashlib.sha256(ast.dump(tree).encode()).hexdigest()[:16]
-
-
 def differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
     """Human-readable differences between two nested mappings: ``key: old -> new``."""
     out = []
@@ -335,8 +321,9 @@ def save_code_fingerprint(folder: str, code: dict[str, str]) -> None:
         yaml.safe_dump(code, file)
 
 
-#: what writing to a folder that cannot take a file fails with: read-only, full, not ours, over quota
-UNWRITABLE = (errno.EROFS, errno.ENOSPC, errno.EACCES, errno.EDQUOT)
+#: what writing to a folder that cannot take a file fails with: read-only, full, not ours, over quota, locked
+#: (``chattr +i``), or a file where the folder should be (a file given as -f or --run-folder)
+UNWRITABLE = (errno.EROFS, errno.ENOSPC, errno.EACCES, errno.EDQUOT, errno.EPERM, errno.ENOTDIR, errno.EEXIST, errno.EISDIR)
 
 
 def unwritable(error: BaseException) -> str | None:

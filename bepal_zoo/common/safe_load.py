@@ -53,7 +53,17 @@ def _read_checked(archive: zipfile.ZipFile, name: str) -> dict[str, Any]:
             )
     if "data" not in archive.namelist():
         raise ValueError(f"{name}: no 'data' member; not a model saved by BEPAL.save")
-    return dict(json.loads(archive.read("data")))
+    for item in archive.infolist():  # a header that understates a size fails its CRC check here, in 1 MiB steps
+        with archive.open(item) as member:  # (archive.read would inflate the whole member at once first)
+            while member.read(2**20):
+                pass
+    try:
+        data = json.loads(archive.read("data"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(f"{name}: its 'data' member is not JSON ({error}); not a model saved by BEPAL.save") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{name}: its 'data' member is a JSON {type(data).__name__}, not the mapping BEPAL.save writes")
+    return data
 
 
 def read_data(path_or_file: Any) -> tuple[dict[str, Any], Any]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import yaml
@@ -10,6 +11,8 @@ import yaml
 def read_yaml(path: str, what: str = "file") -> Any:
     """``yaml.safe_load`` of ``path``; a file that is not valid YAML (or asks for Python objects: ``!!python``
     tags) raises a one-line ``ValueError`` naming it, the line and what to fix."""
+    if os.path.isdir(path):
+        raise ValueError(f"{what} {path} is a folder, not a YAML file")
     with open(path) as file:
         try:
             return yaml.safe_load(file)

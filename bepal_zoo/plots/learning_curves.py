@@ -46,7 +46,11 @@ def read_curve(folder: str, key: str, source: str = "eval") -> tuple[np.ndarray,
         if name not in data:
             keys = ["r", "l", *(k for k in data.files if k not in ("timesteps", "results", "ep_lengths"))]
             raise ValueError(f"No metric {key!r} in {folder}/evaluations.npz; it has: {', '.join(keys)}")
-        return data["timesteps"], data[name].mean(axis=1)
+        values = data[name].mean(axis=1)
+        if not np.isfinite(values).all():
+            bad = data["timesteps"][~np.isfinite(values)]
+            raise ValueError(f"{folder}/evaluations.npz: {key} is not finite at steps {bad.tolist()[:5]}: a damaged file")
+        return data["timesteps"], values
     column = {"r": "rollout/ep_rew_mean", "l": "rollout/ep_len_mean"}.get(key, key if "/" in key else f"rollout/ep_{key}_mean")
     with open(os.path.join(folder, "progress.csv")) as file:
         reader = csv.DictReader(file)
