@@ -38,6 +38,7 @@ import shlex
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from typing import Any
 
@@ -198,10 +199,19 @@ def run_campaign(
     last_report = last_table = 0.0
 
     def stop(signum: int, _frame: Any) -> None:  # Ctrl-C / SIGTERM: the runs save a checkpoint and stop
+        for other in (signal.SIGTERM, signal.SIGINT):  # a second signal must not leave the runs unwaited
+            signal.signal(other, signal.SIG_IGN)
         for _, process in running.values():
             process.send_signal(signal.SIGINT)
         for _, process in running.values():
             process.wait()
+        names = ", ".join(running) or "none was running"
+        print(
+            f"Campaign {plan.name} stopped ({signal.Signals(signum).name}): runs checkpointed and left unfinished: "
+            f"{names}; the same command continues them",
+            file=sys.stderr,
+            flush=True,
+        )
         raise SystemExit(128 + signum)
 
     previous = {signum: signal.signal(signum, stop) for signum in (signal.SIGTERM, signal.SIGINT)}

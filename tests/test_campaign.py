@@ -269,3 +269,22 @@ def test_a_dry_run_piped_into_head_stops_quietly(tmp_path):
     shell = f"{sys.executable} -m bepal_zoo.campaign {plan_path} --dry-run | head -1"
     result = subprocess.run(shell, shell=True, capture_output=True, text=True, timeout=120)
     assert result.stdout.startswith("python -m bepal_zoo.train") and result.stderr == "", result.stderr
+
+
+def test_a_stopped_campaign_checkpoints_its_runs_and_says_so(tmp_path):
+    plan_path = write_plan(tmp_path, [{"algo": "tarmac", "env": "pp", "n_timesteps": 400_000}])
+    (job,) = campaign.read_plan(plan_path).jobs
+    driver = subprocess.Popen(
+        [sys.executable, "-m", "bepal_zoo.campaign", plan_path, "--jobs", "1"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    wait_for(lambda: run_folder.read_status(job.folder).get("pid"))
+    time.sleep(1.0)
+    driver.send_signal(signal.SIGTERM)
+    _, err = driver.communicate(timeout=200)
+    assert driver.returncode == 128 + signal.SIGTERM, err
+    last = err.strip().splitlines()[-1]
+    assert "stopped (SIGTERM): runs checkpointed and left unfinished: tarmac/pp_1" in last, last
+    assert run_folder.read_status(job.folder)["finished"] is False and run_folder.latest_checkpoint(job.folder)

@@ -21,7 +21,6 @@ from bepal_envs import make_vec_env
 from bepal_envs.vec_env import TeamVecEnv
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common.evaluation import play_team_policy
-from bepal_zoo.common.policies import CommActorCriticPolicy
 from bepal_zoo.common.type_aliases import StepOutput
 from bepal_zoo.common.belief import vector_targets
 from bepal_zoo.common.threads import set_num_threads
@@ -60,15 +59,6 @@ class DecodedEpisode:
     def belief_error(self) -> float:
         """Mean of :meth:`errors` over the living agent-steps (the training loss's reduction)."""
         return float(np.nanmean(self.errors()))
-
-
-def belief_features(policy: CommActorCriticPolicy, out: StepOutput, alive: th.Tensor) -> th.Tensor:
-    """The features ``(B, N, F)`` that ``policy.act`` computed its heads from (what the decoders read)."""
-    hidden = out.state.hidden
-    if not policy.heads_read_messages:
-        return hidden
-    assert policy.comm is not None and out.noise is not None
-    return th.cat([hidden, policy.comm(hidden, alive, alive, out.noise)], dim=-1)
 
 
 def _finish(steps: list[dict[str, Any]], metrics: dict[str, float], kind: str, horizon: int) -> DecodedEpisode:
@@ -118,7 +108,7 @@ def play_and_decode(
             "starts": starts,
             "positions": extras["positions"],
             "entity_features": extras.get("entity_features"),
-            "predictions": decoder(belief_features(policy, out, alive)).cpu().numpy(),
+            "predictions": decoder(policy.head_features(out.state.hidden, alive, out.noise)).cpu().numpy(),
             "sees": env.game.entity_visibility(),
         }
         for i in range(B):

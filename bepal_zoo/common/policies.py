@@ -196,13 +196,21 @@ class CommActorCriticPolicy(BasePolicy):
                 encoded = encoded + message
             features, cell_rows = self.lstm(encoded, (rows_of(hidden, living), rows_of(cell, living)))
             hidden, cell = scatter_rows(features, living, (B, N)), scatter_rows(cell_rows, living, (B, N))
-        if self.comm_type == "magic" and not self.messages_into_lstm and heads_messages:
-            assert isinstance(self.comm, MAGICComm) and noise is not None
+        if self.heads_read_messages and heads_messages:
             if living is None:
-                features = th.cat([hidden, self.comm(hidden, alive, alive, noise)], dim=-1)
+                features = self.head_features(hidden, alive, noise)
             else:
+                assert isinstance(self.comm, MAGICComm) and noise is not None
                 features = th.cat([features, self.comm(hidden, alive, alive, noise, living)], dim=-1)
         return features, TeamState(hidden, cell, state.gate)
+
+    def head_features(self, hidden: th.Tensor, alive: th.Tensor, noise: th.Tensor | None) -> th.Tensor:
+        """What the heads (and the belief decoders) read at one step, from the new hidden states ``(B, N, H)``:
+        ``h``, or MAGIC's ``[h ; messages]``, ``noise`` being the step's (``StepOutput.noise``)."""
+        if not self.heads_read_messages:
+            return hidden
+        assert isinstance(self.comm, MAGICComm) and noise is not None
+        return th.cat([hidden, self.comm(hidden, alive, alive, noise)], dim=-1)
 
     def heads(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor | None, th.Tensor]:
         gate_logits = self.gate_net(features) if self.gate_net is not None else None
