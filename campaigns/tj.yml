@@ -1,12 +1,15 @@
 # The Traffic Junction zoo (Table 1, TJ columns): the four Table 1 algorithms on tj-hard and tj-hard-add0.1,
-# 3 seeds each, at the YAML's 10M env-steps. The costliest column; the networks run on the cars in the system
-# only (docs/results/tj-sparse-speed/: 2.09x the PPO training speed of every car slot on tj-hard).
+# 3 seeds each, first to 5M env-steps (24 runs of ~2 h per thread: about a day on 2 cores), then the cells whose
+# curves still rise extended towards the YAML's 10M by raising n_timesteps here (a finished run continues from
+# its last checkpoint). The costliest column; the networks run on the cars in the system only
+# (docs/results/tj-sparse-speed/: 2.09x the PPO training speed of every car slot on tj-hard).
 # python -m bepal_zoo.campaign campaigns/tj.yml --jobs 2
 name: tj-zoo
 log_folder: ~/bepal-runs/tj-zoo
 pack_folder: docs/results/tj-zoo/runs
 defaults:
   seeds: [1, 2, 3]
+  n_timesteps: 5000000
   save_freq: 500000
   eval_freq: 250000
   eval_episodes: 128
