@@ -69,8 +69,10 @@ def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch,
     with pytest.raises(ValueError, match="env id 'pp' is taken by PredatorPrey; choose another id"):
         register_env("pp", PredatorPrey, PredatorPreyConfig, {"grid_size": 7})
     ENV_SPECS.pop("pp-5x5")
-    with pytest.raises(SystemExit, match="error: --env-packages no_such_module: No module named 'no_such_module'"):
+    with pytest.raises(SystemExit) as exit_:
         train([*argv, "--env-packages", "no_such_module"])
+    assert exit_.value.code == 2  # as argparse's own errors
+    assert "error: --env-packages no_such_module: No module named 'no_such_module'" in capsys.readouterr().err
 
 
 def test_a_model_of_an_env_of_ones_own_is_played_back_with_the_same_env_packages(tmp_path):
