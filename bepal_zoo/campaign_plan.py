@@ -14,7 +14,7 @@ import yaml
 from bepal_envs import get_spec
 from bepal_envs.core import choice_error
 from bepal_zoo.common.yaml_files import read_yaml_mapping
-from bepal_zoo.presets import ALGOS, PROTOCOLS
+from bepal_zoo.presets import ALGOS, PROTOCOLS, is_int
 
 #: folders a plan's run folders must not be written straight into
 SYSTEM_FOLDERS = (
@@ -114,10 +114,6 @@ class Plan:
     jobs: list[Job]
 
 
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)  # YAML's true is no seed
-
-
 def _check_keys(where: str, mapping: Any, valid: tuple[str, ...]) -> None:
     if not isinstance(mapping, dict):
         raise ValueError(f"{where} must be a mapping, got {mapping!r}")
@@ -142,10 +138,10 @@ def _check_run(run: dict[str, Any], index: int, path: str) -> None:
         if key not in run:
             raise ValueError(f"run {index} of {path} has no {key!r}")
     seeds = run["seeds"]
-    if not isinstance(seeds, list) or not seeds or not all(_is_int(seed) for seed in seeds):
+    if not isinstance(seeds, list) or not seeds or not all(is_int(seed) for seed in seeds):
         raise ValueError(f"seeds of run {index} of {path} must be a non-empty list of integers, e.g. [1, 2, 3], got {seeds!r}")
     for key, least in (("n_timesteps", 1), ("save_freq", 1), ("eval_freq", 1), ("eval_episodes", 1), ("num_threads", 0)):
-        if not ((_is_int(run[key]) and run[key] >= least) or (key == "n_timesteps" and run[key] is None)):
+        if not ((is_int(run[key]) and run[key] >= least) or (key == "n_timesteps" and run[key] is None)):
             none = " or null (the YAML's)" if key == "n_timesteps" else ""
             raise ValueError(f"{key} of run {index} of {path} must be an integer >= {least}{none}, got {run[key]!r}")
     if run["algo"] not in ALGOS:

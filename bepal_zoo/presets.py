@@ -115,7 +115,7 @@ def parse_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
         if key not in POLICY_KWARGS:  # "{hidden_size:0}" (no space) is YAML for the key "hidden_size:0"
             raise choice_error("policy_kwargs key", key, POLICY_KWARGS)
     hidden = kwargs.get("hidden_size", 1)
-    if not _is_int(hidden) or hidden < 1:
+    if not is_int(hidden) or hidden < 1:
         raise ValueError(f"Bad policy_kwargs hidden_size: {hidden!r}; it must be an integer >= 1")
     if "optimizer_class" in kwargs:
         name = kwargs["optimizer_class"]
@@ -153,7 +153,8 @@ def check_hyperparams(hyperparams: dict[str, Any]) -> None:
             raise choice_error("hyperparameter", key, sorted(ZOO_KEYS + ALGO_KEYS))
 
 
-def _is_int(value: Any) -> bool:
+def is_int(value: Any) -> bool:
+    """An integer, not a bool (YAML's true is no count)."""
     return isinstance(value, int) and not isinstance(value, bool)
 
 
@@ -169,17 +170,17 @@ def _is_schedule(value: Any) -> bool:
 # What each numeric setting may be: a check and how the error names the valid values. Schedules (strings or
 # mappings) are checked by parse_schedule; None is allowed only where it has a meaning.
 VALUE_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
-    "n_timesteps": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "n_envs": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "n_eval_envs": (lambda v: v is None or (_is_int(v) and v >= 1), "an integer >= 1 or null"),
-    "num_threads": (lambda v: v is None or (_is_int(v) and v >= 0), "an integer >= 0 (0: the library default)"),
-    "n_steps": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "batch_size": (lambda v: v is None or (_is_int(v) and v >= 1), "an integer >= 1 (games per minibatch) or null"),
-    "n_epochs": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "bptt_len": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "grid_every": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "motion_horizon": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "teacher_steps": (lambda v: v is None or (_is_int(v) and v >= 0), "an integer >= 0 or null"),
+    "n_timesteps": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
+    "n_envs": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
+    "n_eval_envs": (lambda v: v is None or (is_int(v) and v >= 1), "an integer >= 1 or null"),
+    "num_threads": (lambda v: v is None or (is_int(v) and v >= 0), "an integer >= 0 (0: the library default)"),
+    "n_steps": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
+    "batch_size": (lambda v: v is None or (is_int(v) and v >= 1), "an integer >= 1 (games per minibatch) or null"),
+    "n_epochs": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
+    "bptt_len": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
+    "grid_every": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
+    "motion_horizon": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
+    "teacher_steps": (lambda v: v is None or (is_int(v) and v >= 0), "an integer >= 0 or null"),
     "gamma": (lambda v: _is_number(v) and 0 <= v <= 1, "a number in [0, 1]"),
     "gae_lambda": (lambda v: _is_number(v) and 0 <= v <= 1, "a number in [0, 1]"),
     "max_grad_norm": (lambda v: v is None or (_is_number(v) and v > 0), "a number > 0 or null (no clipping)"),

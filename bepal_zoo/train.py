@@ -26,6 +26,7 @@ from bepal_zoo.tuning import PRUNERS, SAMPLERS, Tuner
 from bepal_zoo.cli_args import (
     add_env_packages_argument,
     env_id_type,
+    exit_with_error,
     parse_command_line,
     parse_key_values,
     positive_int,
@@ -181,16 +182,14 @@ def main() -> None:
     try:
         train()
     except SettingsError as error:
-        print(f"{command_name()}: error: {error}", file=sys.stderr)
-        sys.exit(2)
+        exit_with_error(error)
     except run_folder.RunLocked as error:  # another process trains this run folder: nothing to do here
         print(f"{command_name()}: {error}", file=sys.stderr)
         sys.exit(run_folder.LOCKED_EXIT)
     except OSError as error:  # a read-only or full folder
         if (line := run_folder.unwritable(error)) is None:
             raise
-        print(f"{command_name()}: error: {line}", file=sys.stderr)
-        sys.exit(2)
+        exit_with_error(line)
 
 
 if __name__ == "__main__":
