@@ -22,6 +22,7 @@ COMMANDS = {
     "two-by-two": ("bepal_zoo.analysis.two_by_two", "two methods under two settings, with effects and intervals"),
     "at-budget": ("bepal_zoo.analysis.at_budget", "each run's training evaluation at a budget, as a scores.csv"),
     "graphs": ("bepal_zoo.analysis.graphs", "how dense a MAGIC-family model's graphs are, and who talks"),
+    "imitation": ("bepal_zoo.analysis.imitation", "how well models alone do against the env's teacher alone"),
     "plot-curves": ("bepal_zoo.plots.curves", "learning curves of several algorithms and envs"),
     "plot-learning-curves": ("bepal_zoo.plots.learning_curves", "learning curves of zoo runs, each seed and their mean"),
     "plot-summary": ("bepal_zoo.plots.summary", "budget, wall time, last and best evaluation of each run"),

@@ -249,6 +249,45 @@ def test_teacher_warm_up_acts_before_the_switch_and_never_after():
     assert not (model.rollout_buffer.actions == 4).all()
 
 
+def _with_teacher_labels(model, action=4):
+    """The env's extras with a teacher that always answers ``action``."""
+    original = model.env.get_extras
+
+    def with_teacher(belief_grid=True, teacher=False):
+        out = original(belief_grid=belief_grid, teacher=teacher)
+        if teacher:
+            out["teacher_action"] = np.full(out["alive"].shape, action)
+        return out
+
+    model.env.get_extras = with_teacher
+
+
+@pytest.mark.parametrize("imitate_own_steps", [False, True])
+def test_imitate_own_steps_labels_the_steps_the_policy_acted_on(imitate_own_steps):
+    # a teacher that is asked for its labels at every step but never acts (DAgger's states are the policy's)
+    model = make_model(n_envs=4, teacher_prob=1e-9, imitation_coef=1.0, imitate_own_steps=imitate_own_steps)
+    _with_teacher_labels(model)
+    model.learn(4 * model.n_steps)
+    assert not model.rollout_buffer.teacher_mask.any()  # the policy acted at every step
+    imitation = model.logger.name_to_value["train/imitation_loss"]
+    assert imitation > 0 if imitate_own_steps else imitation == 0
+
+
+@pytest.mark.parametrize("teacher_policy_gradient", [False, True])
+def test_teacher_steps_leave_the_policy_gradient_when_asked(teacher_policy_gradient):
+    # the teacher acts everywhere and is not imitated: only the policy-gradient and entropy terms reach the
+    # action head, and without the teacher's steps there is nothing left for them
+    model = make_model(
+        n_envs=4, teacher_prob=1.0, imitation_coef=0.0, ent_coef=0.01, teacher_policy_gradient=teacher_policy_gradient, **PPO
+    )
+    _with_teacher_labels(model)
+    before = model.policy.action_net.weight.detach().clone()
+    model.learn(4 * model.n_steps)
+    assert model.rollout_buffer.teacher_mask.all()
+    moved = not th.equal(before, model.policy.action_net.weight)
+    assert moved == teacher_policy_gradient
+
+
 def test_teacher_kl_gradient_reaches_the_action_head_only():
     model = make_model(n_envs=2, env_kwargs={"max_steps": 5})
     model.learn(10)

@@ -95,6 +95,11 @@ class BEPAL(OnPolicyAlgorithm):
         (teacher) actions, the gate stays the policy's
     :param teacher_steps: the teacher acts only during the first ``teacher_steps`` env steps (the warm-up),
         then it is removed and RL goes on alone (None: ``teacher_prob`` alone decides)
+    :param imitate_own_steps: imitate the teacher's label on every step of a warm-up rollout, also where the
+        policy acted (DAgger: the states the policy itself reaches), not only where the teacher acted
+    :param teacher_policy_gradient: let the steps the teacher acted on enter the policy-gradient and entropy
+        terms. Their actions are not the policy's, so the PPO ratio is off-policy there; with False they train
+        only the imitation, value and belief losses
     :param bootstrap_time_limits: add ``gamma * V(terminal observation)`` at time limits. Turn it off for the
         authors' ``gamma=1`` Monte-Carlo form: the episodes have a fixed length the recurrent agents can count,
         and with ``gamma=1`` bootstrapping would chain episodes into an unbounded return
@@ -132,6 +137,8 @@ class BEPAL(OnPolicyAlgorithm):
         imitation_coef: float | Schedule = 0.0,
         teacher_prob: float | Schedule = 0.0,
         teacher_steps: int | None = None,
+        imitate_own_steps: bool = False,
+        teacher_policy_gradient: bool = True,
         bootstrap_time_limits: bool = True,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -171,6 +178,7 @@ class BEPAL(OnPolicyAlgorithm):
         self.aux_coef, self.vector_coef, self.grid_coef = aux_coef, vector_coef, grid_coef
         self.grid_every, self.motion_horizon = grid_every, motion_horizon
         self.imitation_coef, self.teacher_prob, self.teacher_steps = imitation_coef, teacher_prob, teacher_steps
+        self.imitate_own_steps, self.teacher_policy_gradient = imitate_own_steps, teacher_policy_gradient
         self.bootstrap_time_limits = bootstrap_time_limits
         self._last_state: TeamState | None = None
         self._last_agent_starts: np.ndarray | None = None
@@ -377,6 +385,31 @@ class BEPAL(OnPolicyAlgorithm):
         super().dump_logs(iteration)
 
     # -------------------------------------------------------------------------------------------- update
+    def _policy_loss(
+        self,
+        log_probs: th.Tensor,
+        old_log_probs: th.Tensor,
+        advantages: th.Tensor,
+        own: th.Tensor,
+        n_own: th.Tensor,
+        clip_range: float | None,
+    ) -> tuple[th.Tensor, dict[str, th.Tensor]]:
+        """The policy-gradient loss over the steps ``own`` (PPO's clipped surrogate, or A2C's without
+        ``clip_range``) and, with clipping, its clip fraction and approximate KL."""
+        if self.normalize_advantage:
+            mean = (advantages * own).sum() / n_own
+            std = (((advantages - mean) * own).pow(2).sum() / n_own).sqrt()
+            advantages = (advantages - mean) / (std + 1e-8)
+        if clip_range is None:
+            return -(advantages * log_probs * own).sum() / n_own, {}
+        ratio = th.exp(log_probs - old_log_probs)
+        surrogate = th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range))
+        stats = {
+            "clip_fraction": ((th.abs(ratio - 1) > clip_range).float() * own).sum() / n_own,
+            "approx_kl": (((ratio - 1) - th.log(ratio)) * own).sum() / n_own,
+        }
+        return -(surrogate * own).sum() / n_own, stats
+
     def train(self) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
@@ -410,21 +443,18 @@ class BEPAL(OnPolicyAlgorithm):
                 )
                 mask = data.alive.float()
                 n_valid = mask.sum().clamp(min=1.0)
-                advantages = data.advantages
-                if self.normalize_advantage:
-                    mean = (advantages * mask).sum() / n_valid
-                    std = (((advantages - mean) * mask).pow(2).sum() / n_valid).sqrt()
-                    advantages = (advantages - mean) / (std + 1e-8)
-                if clip_range is None:
-                    policy_loss = -(advantages * out.log_probs * mask).sum() / n_valid
-                else:
-                    ratio = th.exp(out.log_probs - data.old_log_probs)
-                    surrogate = th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range))
-                    policy_loss = -(surrogate * mask).sum() / n_valid
-                    log("clip_fraction", ((th.abs(ratio - 1) > clip_range).float() * mask).sum() / n_valid)
-                    log("approx_kl", (((ratio - 1) - th.log(ratio)) * mask).sum() / n_valid)
+                # the steps whose actions are the policy's own (all of them unless teacher steps are left out)
+                own, n_own = mask, n_valid
+                if not self.teacher_policy_gradient and data.teacher_mask is not None:
+                    own = mask * (~data.teacher_mask).unsqueeze(-1).float()
+                    n_own = own.sum().clamp(min=1.0)
+                policy_loss, ratio_stats = self._policy_loss(
+                    out.log_probs, data.old_log_probs, data.advantages, own, n_own, clip_range
+                )
+                for key, value in ratio_stats.items():
+                    log(key, value)
                 value_loss = ((data.returns - out.values).pow(2) * mask).sum() / n_valid
-                entropy = (out.entropy * mask).sum() / n_valid
+                entropy = (out.entropy * own).sum() / n_own
                 loss = policy_loss + self.vf_coef * value_loss - self.ent_coef * entropy
                 decoder = self.policy.vector_decoder
                 if decode:
@@ -442,7 +472,7 @@ class BEPAL(OnPolicyAlgorithm):
                             loss = loss + self.aux_coef * self.grid_coef * grid_loss
                             log("grid_loss", grid_loss)
                 if imitation_coef > 0 and data.teacher_actions is not None and data.teacher_mask is not None:
-                    taught = mask * data.teacher_mask.unsqueeze(-1).float()
+                    taught = mask if self.imitate_own_steps else mask * data.teacher_mask.unsqueeze(-1).float()
                     imitation_loss = teacher_kl(out.action_log_probs, data.teacher_actions, taught)
                     loss = loss + imitation_coef * imitation_loss
                     log("imitation_loss", imitation_loss)

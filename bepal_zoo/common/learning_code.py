@@ -29,7 +29,8 @@ NOT_LEARNING_CODE = (_ENVS / "parallel_env.py",)
 EQUIVALENT_CODE: dict[str, tuple[frozenset[str], ...]] = {
     # TeamVecEnv.step gives SB3's team rewards, BEPAL trains on step_team's per-agent ones (the same values)
     "bepal_envs/vec_env.py": (frozenset({"c20ea27a6cd802b8", "994e835e2cd7f751"}),),
-    "bepal_zoo/bepal/bepal.py": (frozenset({"4e9d962bb42787ed", "590d12c8b85b28bf"}),),
+    # the warm-up's DAgger labels and teacher-free policy gradient are options, off by default
+    "bepal_zoo/bepal/bepal.py": (frozenset({"4e9d962bb42787ed", "590d12c8b85b28bf", "eadf51ad4c38aa69"}),),
     # an object action array (core) and a bad n_envs (registry) are one clear error; valid input steps the same
     "bepal_envs/core.py": (frozenset({"943c46666d145fdd", "eb3ca74a65ae12a9"}),),
     "bepal_envs/registry.py": (frozenset({"5ef5749a3e112b37", "90a32b3066120641"}),),
