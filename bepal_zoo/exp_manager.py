@@ -43,7 +43,7 @@ from bepal_zoo.common import learning_code, run_folder, safe_load
 from bepal_zoo.common.callbacks import CurriculumCallback, RunCheckpointCallback, TeamEvalCallback
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.cli_args import check_device
-from bepal_zoo.presets import ALGOS, read_hyperparams, split_hyperparams
+from bepal_zoo.presets import ALGOS, belief_env_kwargs, read_hyperparams, split_hyperparams
 from bepal_zoo.runs import reserve_run_folder
 
 
@@ -67,8 +67,13 @@ class ExperimentManager:
         hyperparams.update(overrides)
         if env_kwargs:
             hyperparams["env_kwargs"] = env_kwargs
-        self.hyperparams = hyperparams
         self.zoo, self.model_kwargs = split_hyperparams(self.algo, hyperparams, self.env_id)
+        # the envs give the belief targets the algorithm trains on (the grid where its grid loss is on);
+        # config.yml records the settings the env was made with, so enjoy and the tables make the same env
+        self.env_kwargs = belief_env_kwargs(self.env_id, env_kwargs, self.model_kwargs)
+        if self.env_kwargs:
+            hyperparams["env_kwargs"] = self.env_kwargs
+        self.hyperparams = hyperparams
         if getattr(args, "device", None):
             self.model_kwargs["device"] = args.device
         if isinstance(self.model_kwargs.get("device"), str):  # a YAML's device too
@@ -83,7 +88,6 @@ class ExperimentManager:
                 f"teacher_steps={teacher_steps} >= n_timesteps={self.n_timesteps}: the whole run is teacher warm-up",
                 stacklevel=2,
             )
-        self.env_kwargs = dict(self.zoo.get("env_kwargs", {}))
         self.eval_env_kwargs = {**self.env_kwargs, **(getattr(args, "eval_env_kwargs", None) or {})}
         if args.seed is None:  # drawn, printed and saved, as rl-baselines3-zoo does, so any run can be repeated
             args.seed = distributed.broadcast_object(int(np.random.SeedSequence().generate_state(1)[0] % 2**31))
@@ -169,9 +173,17 @@ class ExperimentManager:
         hold ~50 MB per game), else one game per episode up to 64."""
         return self.args.n_eval_envs or self.zoo.get("n_eval_envs") or min(self.args.eval_episodes, 64)
 
-    def create_envs(self, n_envs: int, eval_env: bool = False) -> Any:
+    def create_envs(self, n_envs: int, eval_env: bool = False, model_kwargs: dict[str, Any] | None = None) -> Any:
+        """``n_envs`` games of the run's env (``eval_env``: of its evaluation env, seeded apart).
+
+        :param model_kwargs: the ``BEPAL(...)`` arguments of a model other than the run's (a tuning trial's
+            belief weights), whose belief targets the env must also give
+        """
         seed = None if self.worker_seed is None else self.worker_seed + (10_000 if eval_env else 0)
-        return make_vec_env(self.env_id, n_envs, seed=seed, **(self.eval_env_kwargs if eval_env else self.env_kwargs))
+        kwargs = self.eval_env_kwargs if eval_env else self.env_kwargs
+        if model_kwargs is not None:
+            kwargs = belief_env_kwargs(self.env_id, kwargs, model_kwargs)
+        return make_vec_env(self.env_id, n_envs, seed=seed, **kwargs)
 
     def worker_kwargs(self, model_kwargs: dict[str, Any]) -> dict[str, Any]:
         """``BEPAL(...)`` arguments for this worker: ``batch_size`` counts the games of all workers."""

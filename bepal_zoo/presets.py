@@ -227,12 +227,30 @@ def check_values(hyperparams: dict[str, Any]) -> None:
             raise ValueError(f"Bad hyperparameter {key}: {hyperparams[key]!r}; it must be {expected}")
 
 
+def grid_loss_on(model_kwargs: dict[str, Any]) -> bool:
+    """Whether ``BEPAL(**model_kwargs)`` trains the grid belief loss (lambda > 0 and nu > 0; both default to 0)."""
+    return model_kwargs.get("aux_coef", 0.0) > 0 and model_kwargs.get("grid_coef", 0.0) > 0
+
+
+def belief_env_kwargs(env_id: str, env_kwargs: dict[str, Any], model_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``env_kwargs`` with the belief targets ``BEPAL(**model_kwargs)`` trains on switched on: ``belief_grid``
+    where its grid loss is on and the game keeps a grid (``has_belief_grid``).
+
+    The algorithm asks the env for its grid target, so no YAML flag has to be kept in step with ``grid_coef``
+    (a setting given explicitly is kept; :func:`check_belief_targets` refuses one that turns the target off).
+    The grid costs a recency map per agent, so an env without the grid loss is made without it.
+    """
+    if grid_loss_on(model_kwargs) and get_spec(env_id).game.has_belief_grid:
+        return {"belief_grid": True, **env_kwargs}
+    return dict(env_kwargs)
+
+
 def check_belief_targets(env_id: str, hyperparams: dict[str, Any]) -> None:
     """Raise if a belief loss is asked for that ``env_id`` (with its ``env_kwargs``) gives no target for.
 
     Caught here, when settings are read, rather than when the model is built after the envs have started.
     """
-    if hyperparams.get("aux_coef", 1.0) <= 0 or hyperparams.get("grid_coef", 0.0) <= 0:
+    if not grid_loss_on({"aux_coef": 1.0, **hyperparams}):  # a belief preset's aux_coef defaults to 1
         return
     if not get_spec(env_id).game.has_belief_grid:
         with_grid = [e for e, spec in ENV_SPECS.items() if spec.game.has_belief_grid]
@@ -240,8 +258,12 @@ def check_belief_targets(env_id: str, hyperparams: dict[str, Any]) -> None:
             f"grid_coef {hyperparams['grid_coef']} needs a grid belief target, which {env_id} has not; "
             f"set grid_coef: 0.0, or use one of {', '.join(with_grid)}"
         )
-    if not (hyperparams.get("env_kwargs") or {}).get("belief_grid", False):
-        raise ValueError(f"grid_coef {hyperparams['grid_coef']} needs env_kwargs belief_grid: true (the grid target)")
+    asked = (hyperparams.get("env_kwargs") or {}).get("belief_grid", True)
+    if not asked:
+        raise ValueError(
+            f"grid_coef {hyperparams['grid_coef']} needs the grid target, which env_kwargs belief_grid: {asked!r} "
+            "turns off; leave belief_grid out (the grid loss turns it on) or set grid_coef: 0.0"
+        )
 
 
 def split_hyperparams(

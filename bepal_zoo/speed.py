@@ -41,6 +41,7 @@ from bepal_zoo.common import distributed
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.cli_args import env_id_type, parse_key_values, positive_int, run_command
 from bepal_zoo.cli import command_name
+from bepal_zoo.presets import belief_env_kwargs
 
 
 def make_model(
@@ -58,28 +59,23 @@ def make_model(
     comm_kwargs: dict[str, Any] | None = None,
 ) -> BEPAL:
     game = get_spec(env_id).game
-    grid = game.has_belief_grid
-    overrides: dict = {"belief_grid": True} if grid else {}
-    env = make_vec_env(env_id, n_envs, seed=seed, **{**overrides, **(env_kwargs or {})})
     hidden = hidden_size or (128 if game is TrafficJunction else 64)
     if teacher and not game.has_teacher:
         raise ValueError(f"--teacher: {env_id} has no teacher (Robotic Warehouse ids have one)")
-    return BEPAL(
-        "TarMACPolicy",
-        env,
-        n_steps=n_steps or env.game.max_steps,
-        teacher_prob=1.0 if teacher else 0.0,
-        imitation_coef=0.5 if teacher else 0.0,
-        aux_coef=1.0,
-        vector_coef=1.0,
-        grid_coef=1.0 if grid else 0.0,
-        grid_every=grid_every,
-        n_epochs=n_epochs,
-        batch_size=None if n_epochs == 1 else batch_size or max(n_envs // 4, 1),
-        clip_range=None if n_epochs == 1 else 0.2,
-        policy_kwargs={"hidden_size": hidden, "comm": comm, "comm_kwargs": comm_kwargs or {}},
-        seed=seed,
-    )
+    kwargs: dict[str, Any] = {
+        "teacher_prob": 1.0 if teacher else 0.0,
+        "imitation_coef": 0.5 if teacher else 0.0,
+        "aux_coef": 1.0,
+        "vector_coef": 1.0,
+        "grid_coef": 1.0 if game.has_belief_grid else 0.0,
+        "grid_every": grid_every,
+        "n_epochs": n_epochs,
+        "batch_size": None if n_epochs == 1 else batch_size or max(n_envs // 4, 1),
+        "clip_range": None if n_epochs == 1 else 0.2,
+        "policy_kwargs": {"hidden_size": hidden, "comm": comm, "comm_kwargs": comm_kwargs or {}},
+    }
+    env = make_vec_env(env_id, n_envs, seed=seed, **belief_env_kwargs(env_id, env_kwargs or {}, kwargs))
+    return BEPAL("TarMACPolicy", env, n_steps=n_steps or env.game.max_steps, seed=seed, **kwargs)
 
 
 def env_speed(model: BEPAL, steps: int) -> float:

@@ -295,13 +295,13 @@ class Tuner:
         manager = self.manager
         kwargs = {**manager.model_kwargs, **convert_params(raw, manager.model_kwargs.get("policy_kwargs"))}
         kwargs = manager.worker_kwargs(kwargs)
-        model = BEPAL(manager.zoo["policy"], manager.create_envs(manager.worker_n_envs), seed=manager.worker_seed, **kwargs)
-        n_evaluations = max(self.args.n_evaluations, 1)
+        env = manager.create_envs(manager.worker_n_envs, model_kwargs=kwargs)  # with the targets the trial's loss needs
+        model = BEPAL(manager.zoo["policy"], env, seed=manager.worker_seed, **kwargs)
         callback = TrialEvalCallback(
-            manager.create_envs(manager.n_eval_envs, eval_env=True) if trial is not None else None,
+            manager.create_envs(manager.n_eval_envs, eval_env=True, model_kwargs=kwargs) if trial is not None else None,
             trial,
             self.score,
-            eval_freq=max(manager.n_timesteps // n_evaluations, 1),
+            eval_freq=max(manager.n_timesteps // max(self.args.n_evaluations, 1), 1),
             n_eval_episodes=self.args.eval_episodes,
             verbose=0,
         )

@@ -25,7 +25,7 @@ runs:
   - {algo: magic, env: pp, label: magic-paper}
   - {algo: bepal_graph, env: pp, label: bepal_graph-paper}
   # the authors' observations (one-hot cell ids, 1,377 dims on pp; the protocol keeps the project's compact 38):
-  # do they make the paper's TarMAC fail? (env_kwargs merge into the preset's key by key: BEPAL keeps its
-  # belief_grid)
+  # do they make the paper's TarMAC fail? (env_kwargs merge into the preset's key by key; BEPAL's grid loss
+  # adds belief_grid)
   - {algo: tarmac, env: pp, label: tarmac-paper-onehot, hyperparams: {env_kwargs: {obs_encoding: ic3net}}}
   - {algo: bepal, env: pp, label: bepal-paper-onehot, hyperparams: {env_kwargs: {obs_encoding: ic3net}}}

@@ -1,5 +1,6 @@
 # BEPAL-Broadcast: TarMAC communication + belief decoders (vector and, on Predator-Prey, grid).
-# aux_coef, vector_coef, grid_coef are the paper's lambda, mu, nu on mean-reduced losses.
+# aux_coef, vector_coef, grid_coef are the paper's lambda, mu, nu on mean-reduced losses; grid_coef > 0
+# makes the env keep the grid target (belief_grid: presets.belief_env_kwargs), no env_kwargs needed.
 
 # Keyed by env id; values are read with yaml.safe_load. See bepal_zoo/presets.py for the keys.
 
@@ -29,7 +30,6 @@ pp: &pp
   vector_coef: 5.24
   grid_coef: 0.0012
   grid_every: 8
-  env_kwargs: {belief_grid: true}
 
 pp-obstacles:
   <<: *pp

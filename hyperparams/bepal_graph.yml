@@ -1,4 +1,5 @@
-# BEPAL-GraphComm: MAGIC graph communication + belief decoders (they read [h ; comm]).
+# BEPAL-GraphComm: MAGIC graph communication + belief decoders (they read [h ; comm]); grid_coef > 0 makes
+# the env keep the grid target (belief_grid: presets.belief_env_kwargs), no env_kwargs needed.
 
 # Keyed by env id; values are read with yaml.safe_load. See bepal_zoo/presets.py for the keys.
 
@@ -31,7 +32,6 @@ pp: &pp
   # the authors' 0.5 * vec (120 summed terms) vs 0.01/N * grid (1500 terms): 20:1 on mean-reduced losses
   grid_coef: 0.05
   grid_every: 8
-  env_kwargs: {belief_grid: true}
 
 pp-obstacles:
   <<: *pp

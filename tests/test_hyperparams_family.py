@@ -1,11 +1,15 @@
 """The zoo's YAML files cannot drift apart: a BEPAL preset and its baseline differ only in the belief loss."""
 
+import glob
+import os
+
 import pytest
+import yaml
 
 from bepal_envs import ENV_SPECS
-from bepal_zoo.presets import read_hyperparams
+from bepal_zoo.presets import hyperparams_dir, read_hyperparams
 
-# what only a belief-auxiliary preset sets: the loss weights and the targets the env must provide
+# what only a belief-auxiliary preset sets: the loss weights and the size of the targets the env provides
 BELIEF_KEYS = {"aux_coef", "vector_coef", "grid_coef", "grid_every", "motion_horizon"}
 BELIEF_ENV_KWARGS = {"belief_grid", "belief_grid_size"}
 
@@ -36,3 +40,10 @@ def test_every_algorithm_shares_the_settings_of_an_env_but_the_belief_loss(env_i
     # a BEPAL preset is its baseline plus the belief loss
     assert without_belief(read_hyperparams("bepal", env_id)) == without_belief(baseline), "bepal"
     assert without_belief(read_hyperparams("bepal_graph", env_id)) == without_belief(magic), "bepal_graph"
+
+
+def test_no_yaml_switches_the_grid_target_on_the_grid_loss_does():
+    """``belief_grid`` follows ``grid_coef`` (``presets.belief_env_kwargs``): a flag beside it could disagree."""
+    for path in glob.glob(os.path.join(hyperparams_dir(), "**", "*.yml"), recursive=True):
+        for env_id, settings in yaml.safe_load(open(path)).items():
+            assert "belief_grid" not in (settings.get("env_kwargs") or {}), (path, env_id)

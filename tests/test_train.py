@@ -1,5 +1,7 @@
 import os
 import re
+import shlex
+import shutil
 import subprocess
 import sys
 
@@ -11,9 +13,10 @@ from threadpoolctl import threadpool_info, threadpool_limits
 
 from bepal_envs import ENV_SPECS, make_vec_env
 from bepal_zoo import BEPAL
+from bepal_zoo.cli_args import parse_key_values
 from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.train import train
-from bepal_zoo.presets import ALGOS, hyperparams_dir, parse_schedule, read_hyperparams, split_hyperparams
+from bepal_zoo.presets import ALGOS, belief_env_kwargs, hyperparams_dir, parse_schedule, read_hyperparams, split_hyperparams
 
 
 def run(tmp_path, *extra, algo="bepal", env="pp"):
@@ -97,7 +100,7 @@ def test_bad_names_list_the_valid_ones(tmp_path, capsys):
 def test_a_grid_loss_without_a_grid_target_is_refused_when_settings_are_read(tmp_path):
     pp = read_hyperparams("bepal", "pp")
     assert pp["grid_coef"] > 0 and split_hyperparams("bepal", pp, "pp")
-    with pytest.raises(ValueError, match="needs env_kwargs belief_grid: true"):
+    with pytest.raises(ValueError, match=r"needs the grid target, which env_kwargs belief_grid: False turns off; leave"):
         split_hyperparams("bepal", {**pp, "env_kwargs": {"belief_grid": False}}, "pp")
     with pytest.raises(ValueError, match=r"which tj-hard has not; set grid_coef: 0\.0, or use one of pp, "):
         split_hyperparams("bepal", {**read_hyperparams("bepal", "tj-hard"), "grid_coef": 0.1}, "tj-hard")
@@ -262,6 +265,13 @@ def test_protocol_paper_and_greedy_evaluations_from_the_command_line(tmp_path, m
     assert greedy == [True, True]  # both evaluations played greedy actions
 
 
+def preset_model(algo, env, protocol="zoo"):
+    """A model of ``algo``'s preset on 2 games of ``env``, made as train makes it (the grid target where its loss is on)."""
+    zoo, kwargs = split_hyperparams(algo, read_hyperparams(algo, env, protocol=protocol), env)
+    env_kwargs = belief_env_kwargs(env, zoo.get("env_kwargs", {}), kwargs)
+    return BEPAL(zoo["policy"], make_vec_env(env, 2, seed=0, **env_kwargs), **kwargs)
+
+
 @pytest.mark.parametrize("algo", list(ALGOS))
 def test_every_paper_protocol_entry_builds_the_authors_training(algo):
     """hyperparams/paper/<algo>.yml: REINFORCE-style updates with RMSprop, on every env id it lists."""
@@ -269,8 +279,7 @@ def test_every_paper_protocol_entry_builds_the_authors_training(algo):
         envs = list(yaml.safe_load(file))
     assert {"pp", "pp-obstacles", "pp-moving", "tj-hard", "tj-hard-add0.1", "rware"} <= set(envs)
     for env in envs:
-        zoo, kwargs = split_hyperparams(algo, read_hyperparams(algo, env, protocol="paper"))
-        model = BEPAL(zoo["policy"], make_vec_env(env, 2, seed=0, **zoo.get("env_kwargs", {})), **kwargs)
+        model = preset_model(algo, env, "paper")
         assert model.n_epochs == 1 and model.clip_range is None and model.gamma == (0.99 if env == "rware" else 1.0)
         optimizer = model.policy.optimizer
         assert isinstance(optimizer, th.optim.RMSprop) and optimizer.defaults["alpha"] == 0.97
@@ -291,8 +300,7 @@ AUTHORS_VECTOR_WEIGHT = {"pp": lambda n: 0.5, "tj-hard": lambda n: 1 / (n * (n +
 @pytest.mark.parametrize("env", list(AUTHORS_VECTOR_WEIGHT))
 def test_paper_protocol_belief_weights_are_the_authors_per_element_on_our_targets(algo, env):
     """Our belief losses are means over the target's elements, theirs sums: a weight is theirs times our count."""
-    zoo, kwargs = split_hyperparams(algo, read_hyperparams(algo, env, protocol="paper"))
-    model = BEPAL(zoo["policy"], make_vec_env(env, 2, seed=0, **zoo.get("env_kwargs", {})), **kwargs)
+    model = preset_model(algo, env, "paper")
     n_agents, policy = model.env.n_agents, model.policy
     elements = int(np.prod(policy.vector_decoder.shape))
     assert model.vector_coef == pytest.approx(AUTHORS_VECTOR_WEIGHT[env](n_agents) * elements, rel=0.01)
@@ -304,11 +312,9 @@ def test_paper_protocol_belief_weights_are_the_authors_per_element_on_our_target
 @pytest.mark.parametrize("algo", ["bepal", "tarmac", "ic3net"])
 def test_paper_protocol_learns_the_gate_on_traffic_junction(algo):
     """As the authors' TJ branch, whose belief targets and weights the protocol takes (the zoo forces it open)."""
-    zoo, kwargs = split_hyperparams(algo, read_hyperparams(algo, "tj-hard", protocol="paper"))
-    model = BEPAL(zoo["policy"], make_vec_env("tj-hard", 2, seed=0, **zoo.get("env_kwargs", {})), **kwargs)
+    model = preset_model(algo, "tj-hard", "paper")
     assert model.policy.gated
-    zoo, kwargs = split_hyperparams(algo, read_hyperparams(algo, "tj-hard"))
-    assert not BEPAL(zoo["policy"], make_vec_env("tj-hard", 2, seed=0), **kwargs).policy.gated
+    assert not preset_model(algo, "tj-hard").policy.gated
 
 
 @pytest.mark.parametrize(
@@ -365,9 +371,75 @@ def test_env_kwargs_merge_over_the_yaml_and_eval_env_kwargs_leave_the_training_e
         "moving_prey:true",
     )
     config = yaml.safe_load(open(os.path.join(folder, "pp", "config.yml")))
-    assert config["env_kwargs"] == {"belief_grid": True, "n_obstacles": 3}  # the YAML's belief_grid is kept, no moving_prey
+    # the grid loss's target is recorded with the env settings it was made with; no moving_prey
+    assert config["env_kwargs"] == {"belief_grid": True, "n_obstacles": 3}
     folder = run(tmp_path, "-n", "320", "--eval-freq", "-1", "--env-kwargs", "n_obstacles:2")
     assert yaml.safe_load(open(os.path.join(folder, "pp", "config.yml")))["env_kwargs"]["n_obstacles"] == 2
+
+
+def manager_for(argv):
+    from bepal_zoo.exp_manager import ExperimentManager
+    from bepal_zoo.train import build_parser
+
+    args = build_parser().parse_args(argv)
+    args.hyperparams = parse_key_values(args.hyperparams)
+    args.env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
+    args.eval_env_kwargs = parse_key_values(args.eval_env_kwargs, "--eval-env-kwargs")
+    return ExperimentManager(args, argv)
+
+
+@pytest.mark.parametrize("protocol", ["zoo", "paper"])
+@pytest.mark.parametrize("algo", ["bepal", "bepal_graph"])
+def test_the_grid_loss_asks_the_env_for_its_grid_target(algo, protocol):
+    assert "belief_grid" not in read_hyperparams(algo, "pp", protocol=protocol).get("env_kwargs", {})  # no YAML flag
+    manager = manager_for(["--algo", algo, "--env", "pp", "--seed", "1", "--protocol", protocol])
+    assert manager.model_kwargs["grid_coef"] > 0
+    for eval_env in (False, True):
+        assert "belief_grid" in manager.create_envs(2, eval_env=eval_env).get_extras()
+    assert manager.saved_config["env_kwargs"] == {"belief_grid": True}  # what enjoy and the tables make the env with
+
+
+def test_an_env_without_the_grid_loss_is_made_without_the_grid():
+    for argv in (["--algo", "tarmac"], ["--algo", "bepal", "--hyperparams", "grid_coef:0.0"]):
+        manager = manager_for([*argv, "--env", "pp", "--seed", "1"])
+        assert "belief_grid" not in manager.create_envs(2).get_extras()
+        assert "env_kwargs" not in manager.saved_config
+    # a tuning trial whose belief weights turn the grid loss on gets the target for its own model
+    trial = {**manager.model_kwargs, "grid_coef": 0.01}
+    assert "belief_grid" in manager.create_envs(2, model_kwargs=trial).get_extras()
+
+
+def test_an_explicit_belief_grid_is_kept_and_one_turned_off_is_refused():
+    manager = manager_for(["--algo", "bepal", "--env", "pp", "--env-kwargs", "belief_grid:true", "belief_grid_size:6"])
+    assert manager.saved_config["env_kwargs"] == {"belief_grid": True, "belief_grid_size": 6}
+    assert manager.create_envs(2).get_extras()["belief_grid"].shape[-1] == 6
+    with pytest.raises(ValueError, match=r"^grid_coef 0\.0012 needs the grid target, which env_kwargs belief_grid: False"):
+        manager_for(["--algo", "bepal", "--env", "pp", "--env-kwargs", "belief_grid:false"])
+
+
+def test_the_speed_model_gets_the_grid_target_where_its_env_has_one():
+    from bepal_zoo.speed import make_model
+
+    pp, tj = make_model("pp", 2, 16, 8, "tarmac"), make_model("tj-easy", 2, 16, 8, "tarmac")
+    assert "belief_grid" in pp.get_env().get_extras() and pp.policy.grid_decoder is not None
+    assert "belief_grid" not in tj.get_env().get_extras() and tj.policy.grid_decoder is None
+
+
+def test_a_run_folder_that_recorded_the_grid_target_resumes_and_loads_with_its_decoders(tmp_path):
+    """Run folders written when the YAML set ``env_kwargs: {belief_grid: true}`` record it: the settings a
+    resume compares are still theirs, and the checkpoint loads its grid decoder from the env made for it."""
+    packed = os.path.join(os.path.dirname(__file__), "..", "docs", "results", "pp-zoo", "runs", "bepal_graph", "pp_1")
+    folder = tmp_path / "pp_1"
+    shutil.copytree(packed, folder, ignore=shutil.ignore_patterns("code.yml"))  # the settings, not the code, are tested
+    assert yaml.safe_load(open(folder / "pp" / "config.yml"))["env_kwargs"] == {"belief_grid": True}
+    shutil.copy(folder / "pp.zip", folder / "rl_model_2001920_steps.zip")  # a checkpoint to continue from
+    recorded = shlex.split(open(folder / "pp" / "command.txt").read().splitlines()[-1])[3:]  # after "python -m ..."
+    recorded[recorded.index("--run-folder") + 1] = str(folder)
+    manager = manager_for([*recorded[: recorded.index("-n")], "-n", "2100000"])
+    assert manager.resume_checkpoint() == (2001920, str(folder / "rl_model_2001920_steps.zip"))  # not refused
+    model = manager.setup_experiment()
+    assert model.num_timesteps == 2001920 and model.policy.grid_decoder is not None
+    model.get_env().close()
 
 
 def test_eval_env_kwargs_reach_the_evaluation_env_only():

@@ -37,7 +37,6 @@ pp: &pp
   vector_coef: 12.0
   grid_coef: 0.6
   grid_every: 1
-  env_kwargs: {belief_grid: true}
 
 pp-obstacles:
   <<: *pp
