@@ -12,9 +12,9 @@ from typing import Any
 import yaml
 
 from bepal_envs import get_spec
-from bepal_envs.core import choice_error
+from bepal_envs.validation import NULL, Rule, choice_error, integer, is_integer, one_of
 from bepal_zoo.common.yaml_files import read_yaml_mapping
-from bepal_zoo.presets import ALGOS, PROTOCOLS, is_int
+from bepal_zoo.presets import ALGOS, PROTOCOLS
 
 #: folders a plan's run folders must not be written straight into
 SYSTEM_FOLDERS = (
@@ -62,6 +62,19 @@ DEFAULTS: dict[str, Any] = {
     "num_threads": 1,
     "protocol": "zoo",
     "hyperparams": {},
+}
+
+
+#: what a run's numbers may be (bepal_envs.validation: the rules hyperparameters and env settings pass too)
+RUN_RULES: dict[str, Rule] = {
+    "seeds": Rule(
+        lambda v: isinstance(v, list) and bool(v) and all(map(is_integer, v)), "a non-empty list of integers"
+    ).noting("e.g. [1, 2, 3]"),
+    "n_timesteps": one_of(integer(at_least=1), NULL).noting("the YAML's"),
+    "save_freq": integer(at_least=1),
+    "eval_freq": integer(at_least=1),
+    "eval_episodes": integer(at_least=1),
+    "num_threads": integer(at_least=0),
 }
 
 
@@ -137,13 +150,8 @@ def _check_run(run: dict[str, Any], index: int, path: str) -> None:
     for key in ("algo", "env"):
         if key not in run:
             raise ValueError(f"run {index} of {path} has no {key!r}")
-    seeds = run["seeds"]
-    if not isinstance(seeds, list) or not seeds or not all(is_int(seed) for seed in seeds):
-        raise ValueError(f"seeds of run {index} of {path} must be a non-empty list of integers, e.g. [1, 2, 3], got {seeds!r}")
-    for key, least in (("n_timesteps", 1), ("save_freq", 1), ("eval_freq", 1), ("eval_episodes", 1), ("num_threads", 0)):
-        if not ((is_int(run[key]) and run[key] >= least) or (key == "n_timesteps" and run[key] is None)):
-            none = " or null (the YAML's)" if key == "n_timesteps" else ""
-            raise ValueError(f"{key} of run {index} of {path} must be an integer >= {least}{none}, got {run[key]!r}")
+    for key, rule in RUN_RULES.items():
+        rule.check(f"{key} of run {index} of {path}", run[key])
     if run["algo"] not in ALGOS:
         raise choice_error(f"algo of run {index}", run["algo"], ALGOS)
     get_spec(run["env"])  # an unknown env id fails with the valid ones

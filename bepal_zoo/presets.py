@@ -13,7 +13,7 @@ from typing import Any
 import torch as th
 
 from bepal_envs import ENV_SPECS, get_spec
-from bepal_envs.core import choice_error
+from bepal_envs.validation import ANYTHING, NULL, Rule, choice_error, integer, number, one_of
 from bepal_envs.registry import env_family
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import safe_load
@@ -114,9 +114,7 @@ def parse_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
     for key in kwargs:
         if key not in POLICY_KWARGS:  # "{hidden_size:0}" (no space) is YAML for the key "hidden_size:0"
             raise choice_error("policy_kwargs key", key, POLICY_KWARGS)
-    hidden = kwargs.get("hidden_size", 1)
-    if not is_int(hidden) or hidden < 1:
-        raise ValueError(f"Bad policy_kwargs hidden_size: {hidden!r}; it must be an integer >= 1")
+    COUNT.check("policy_kwargs hidden_size", kwargs.get("hidden_size", 1))
     if "optimizer_class" in kwargs:
         name = kwargs["optimizer_class"]
         if name not in OPTIMIZERS:
@@ -153,49 +151,40 @@ def check_hyperparams(hyperparams: dict[str, Any]) -> None:
             raise choice_error("hyperparameter", key, sorted(ZOO_KEYS + ALGO_KEYS))
 
 
-def is_int(value: Any) -> bool:
-    """An integer, not a bool (YAML's true is no count)."""
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-
-
 def _is_schedule(value: Any) -> bool:
     """A schedule's spelling (``"lin_<x>"``, ``{linear: [a, b]}``, ...): its values are checked once parsed."""
     return isinstance(value, str | dict)
 
 
-# What each numeric setting may be: a check and how the error names the valid values. Schedules (strings or
-# mappings) are checked by parse_schedule; None is allowed only where it has a meaning.
-VALUE_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
-    "n_timesteps": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
-    "n_envs": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
-    "n_eval_envs": (lambda v: v is None or (is_int(v) and v >= 1), "an integer >= 1 or null"),
-    "num_threads": (lambda v: v is None or (is_int(v) and v >= 0), "an integer >= 0 (0: the library default)"),
-    "n_steps": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
-    "batch_size": (lambda v: v is None or (is_int(v) and v >= 1), "an integer >= 1 (games per minibatch) or null"),
-    "n_epochs": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
-    "bptt_len": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
-    "grid_every": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
-    "motion_horizon": (lambda v: is_int(v) and v >= 1, "an integer >= 1"),
-    "teacher_steps": (lambda v: v is None or (is_int(v) and v >= 0), "an integer >= 0 or null"),
-    "gamma": (lambda v: _is_number(v) and 0 <= v <= 1, "a number in [0, 1]"),
-    "gae_lambda": (lambda v: _is_number(v) and 0 <= v <= 1, "a number in [0, 1]"),
-    "max_grad_norm": (lambda v: v is None or (_is_number(v) and v > 0), "a number > 0 or null (no clipping)"),
-    "ent_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
-    "vf_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
-    "aux_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
-    "vector_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
-    "grid_coef": (lambda v: _is_number(v) and v >= 0, "a number >= 0"),
-    "learning_rate": (lambda v: _is_schedule(v) or (_is_number(v) and v > 0), "a number > 0 or a schedule"),
-    "clip_range": (
-        lambda v: v is None or _is_schedule(v) or (_is_number(v) and v > 0),
-        "a number > 0, a schedule or null (A2C)",
-    ),
-    "imitation_coef": (lambda v: _is_schedule(v) or (_is_number(v) and v >= 0), "a number >= 0 or a schedule"),
-    "teacher_prob": (lambda v: _is_schedule(v) or (_is_number(v) and 0 <= v <= 1), "a probability in [0, 1] or a schedule"),
+SCHEDULE = Rule(_is_schedule, "a schedule")
+COUNT = integer(at_least=1)
+
+# What each numeric setting may be (bepal_envs.validation: the rules env settings and campaign plans pass
+# too). Schedules (strings or mappings) are checked by parse_schedule; null is allowed only where it has a meaning.
+VALUE_RULES: dict[str, Rule] = {
+    "n_timesteps": COUNT,
+    "n_envs": COUNT,
+    "n_eval_envs": one_of(COUNT, NULL),
+    "num_threads": one_of(integer(at_least=0).noting("0: the library default"), NULL),
+    "n_steps": COUNT,
+    "batch_size": one_of(COUNT.noting("games per minibatch"), NULL),
+    "n_epochs": COUNT,
+    "bptt_len": COUNT,
+    "grid_every": COUNT,
+    "motion_horizon": COUNT,
+    "teacher_steps": one_of(integer(at_least=0), NULL),
+    "gamma": number(0, 1),
+    "gae_lambda": number(0, 1),
+    "max_grad_norm": one_of(number(above=0), NULL).noting("no clipping"),
+    "ent_coef": number(at_least=0),
+    "vf_coef": number(at_least=0),
+    "aux_coef": number(at_least=0),
+    "vector_coef": number(at_least=0),
+    "grid_coef": number(at_least=0),
+    "learning_rate": one_of(number(above=0), SCHEDULE),
+    "clip_range": one_of(number(above=0), SCHEDULE, NULL).noting("A2C"),
+    "imitation_coef": one_of(number(at_least=0), SCHEDULE),
+    "teacher_prob": one_of(number(0, 1, kind="a probability"), SCHEDULE),
 }
 # The values a schedule may take over training (its start must also pass the rule above; a schedule may end at 0)
 SCHEDULE_RANGES: dict[str, tuple[float, float]] = {
@@ -210,21 +199,21 @@ def check_schedule(key: str, raw: Any, schedule: Callable[[float], float]) -> No
     """Raise unless ``schedule`` (parsed from ``raw``) stays finite and in its key's range over training and
     starts at a valid value."""
     low, high = SCHEDULE_RANGES.get(key, (-math.inf, math.inf))
-    valid, expected = VALUE_RULES.get(key, (lambda v: True, "valid"))
+    rule = VALUE_RULES.get(key, ANYTHING)
     for progress_remaining in [i / 20 for i in range(20, -1, -1)]:  # from the start of training
         value = schedule(progress_remaining)
-        if not (math.isfinite(value) and low <= value <= high) or (progress_remaining == 1.0 and not valid(value)):
+        if not (math.isfinite(value) and low <= value <= high) or (progress_remaining == 1.0 and not rule.accepts(value)):
             raise ValueError(
-                f"Bad hyperparameter {key}: {raw!r} is {value} at {1 - progress_remaining:.0%} of training; "
-                f"it must be {expected} throughout (it may end at {low:g})"
+                f"hyperparameter {key} must be {rule.expected} throughout training (it may end at {low:g}), "
+                f"got {raw!r}: {value} at {1 - progress_remaining:.0%} of training"
             )
 
 
 def check_values(hyperparams: dict[str, Any]) -> None:
     """Raise on the first setting outside its valid values, naming it, its value and what it may be."""
-    for key, (valid, expected) in VALUE_RULES.items():
-        if key in hyperparams and not valid(hyperparams[key]):
-            raise ValueError(f"Bad hyperparameter {key}: {hyperparams[key]!r}; it must be {expected}")
+    for key, rule in VALUE_RULES.items():
+        if key in hyperparams:
+            rule.check(f"hyperparameter {key}", hyperparams[key])
 
 
 def grid_loss_on(model_kwargs: dict[str, Any]) -> bool:
@@ -291,7 +280,9 @@ def split_hyperparams(
     if zoo.get("policy", preset["policy"]) != preset["policy"]:  # a model saved under --algo must be that algo's
         others = [name for name, p in ALGOS.items() if p["policy"] == zoo["policy"]]
         hint = f"train {', '.join(others)} with --algo instead" if others else f"policies: {preset['policy']}"
-        raise ValueError(f"Bad hyperparameter policy: {zoo['policy']!r}; --algo {algo} trains a {preset['policy']} ({hint})")
+        raise ValueError(
+            f"hyperparameter policy must be {preset['policy']} (what --algo {algo} trains), got {zoo['policy']!r}: {hint}"
+        )
     zoo.setdefault("policy", preset["policy"])
     if not preset["aux"]:
         kwargs["aux_coef"] = 0.0

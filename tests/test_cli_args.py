@@ -31,7 +31,7 @@ def _raise(error: BaseException):
 @pytest.mark.parametrize(
     ("error", "status", "line"),
     [
-        (ValueError("Bad hyperparameter gamma: 2; it must be a number in [0, 1]"), 2, "gamma: 2"),
+        (ValueError("hyperparameter gamma must be a finite number in [0, 1], got 2"), 2, "gamma must be"),
         (FileNotFoundError("No runs of bepal on pp under logs"), 2, "No runs of bepal"),
         (FileExistsError("--local-repo x is not empty: pass a new or empty folder"), 2, "not empty"),
         (ConnectionError("Cannot reach the Hub to push a/b"), 2, "Cannot reach the Hub"),

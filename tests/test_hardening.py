@@ -103,8 +103,8 @@ def test_a_batch_larger_than_the_rollout_or_an_uneven_one_is_warned():
 @pytest.mark.parametrize(
     "flags, message",
     [
-        (["--hyperparams", "gamma:2"], "Bad hyperparameter gamma: 2; it must be a number in [0, 1]"),
-        (["--hyperparams", "n_envs:abc"], "Bad hyperparameter n_envs: 'abc'; it must be an integer >= 1"),
+        (["--hyperparams", "gamma:2"], "hyperparameter gamma must be a finite number in [0, 1], got 2"),
+        (["--hyperparams", "n_envs:abc"], "hyperparameter n_envs must be an integer >= 1, got 'abc'"),
         (["--env-kwargs", "vision:1.5"], "PredatorPreyConfig.vision must be an integer >= 0, got 1.5"),
         (["--env-kwargs", "colour:red"], "Unknown override for PredatorPreyConfig: 'colour'"),
         (["-i", "missing.zip"], "--trained-agent 'missing.zip' is not a file"),
@@ -115,7 +115,7 @@ def test_a_batch_larger_than_the_rollout_or_an_uneven_one_is_warned():
             "Unknown policy_kwargs key 'hidden_size:0'; valid choices: comm_kwargs",
         ),
         (["--hyperparams", "policy_kwargs:{comm: magic}"], "Unknown policy_kwargs key 'comm'"),  # the algo's to choose
-        (["--hyperparams", "policy_kwargs:{hidden_size: 0}"], "Bad policy_kwargs hidden_size: 0; it must be an integer >= 1"),
+        (["--hyperparams", "policy_kwargs:{hidden_size: 0}"], "policy_kwargs hidden_size must be an integer >= 1, got 0"),
         (["--n-envs", "-3"], "n_envs must be an integer >= 1, got -3"),
         (["--num-threads", "-1"], "num_threads must be at least 1, got -1"),
     ],
@@ -307,13 +307,22 @@ def test_a_run_killed_while_it_evaluates_a_checkpoint_step_keeps_that_evaluation
 @pytest.mark.parametrize(
     "setting, message",
     [
-        ("learning_rate:.inf", "Bad hyperparameter learning_rate: inf; it must be a number > 0 or a schedule"),
-        ("imitation_coef:-.inf", "Bad hyperparameter imitation_coef: -inf; it must be a number >= 0 or a schedule"),
-        ("clip_range:lin_-1", "Bad hyperparameter clip_range: 'lin_-1' is -1.0 at 0% of training"),
-        ("teacher_prob:{linear: [1.0, 2.0]}", "Bad hyperparameter teacher_prob: {'linear': [1.0, 2.0]} is 1.05 at 5%"),
+        ("learning_rate:.inf", "hyperparameter learning_rate must be a finite number > 0 or a schedule, got inf"),
+        ("imitation_coef:-.inf", "hyperparameter imitation_coef must be a finite number >= 0 or a schedule, got -inf"),
+        (
+            "clip_range:lin_-1",
+            "hyperparameter clip_range must be a finite number > 0, a schedule or null (A2C) throughout training "
+            "(it may end at 0), got 'lin_-1': -1.0 at 0% of training",
+        ),
+        (
+            "teacher_prob:{linear: [1.0, 2.0]}",
+            "hyperparameter teacher_prob must be a probability in [0, 1] or a schedule throughout training "
+            "(it may end at 0), got {'linear': [1.0, 2.0]}: 1.05 at 5%",
+        ),
         (
             "policy:MAGICPolicy",
-            "Bad hyperparameter policy: 'MAGICPolicy'; --algo tarmac trains a TarMACPolicy (train bepal_graph, magic",
+            "hyperparameter policy must be TarMACPolicy (what --algo tarmac trains), got 'MAGICPolicy': "
+            "train bepal_graph, magic",
         ),
     ],
 )

@@ -320,22 +320,22 @@ def test_paper_protocol_learns_the_gate_on_traffic_junction(algo):
 @pytest.mark.parametrize(
     ("item", "message"),
     [
-        ("max_grad_norm:-1", "max_grad_norm: -1; it must be a number > 0 or null"),
-        ("batch_size:-4", "batch_size: -4; it must be an integer >= 1"),
-        ("n_epochs:0", "n_epochs: 0; it must be an integer >= 1"),
-        ("gamma:2", "gamma: 2; it must be a number in [0, 1]"),
-        ("gae_lambda:1.5", "gae_lambda: 1.5"),
-        ("clip_range:-0.2", "clip_range: -0.2"),
-        ("n_envs:8.7", "n_envs: 8.7; it must be an integer >= 1"),
-        ("n_envs:abc", "n_envs: 'abc'"),
-        ("n_steps:0", "n_steps: 0"),
-        ("bptt_len:0", "bptt_len: 0"),
-        ("grid_every:0", "grid_every: 0"),
-        ("teacher_prob:1.5", "teacher_prob: 1.5; it must be a probability"),
+        ("max_grad_norm:-1", "max_grad_norm must be a finite number > 0 or null (no clipping), got -1"),
+        ("batch_size:-4", "batch_size must be an integer >= 1 (games per minibatch) or null, got -4"),
+        ("n_epochs:0", "n_epochs must be an integer >= 1, got 0"),
+        ("gamma:2", "gamma must be a finite number in [0, 1], got 2"),
+        ("gae_lambda:1.5", "gae_lambda must be a finite number in [0, 1], got 1.5"),
+        ("clip_range:-0.2", "clip_range must be a finite number > 0, a schedule or null (A2C), got -0.2"),
+        ("n_envs:8.7", "n_envs must be an integer >= 1, got 8.7"),
+        ("n_envs:abc", "n_envs must be an integer >= 1, got 'abc'"),
+        ("n_steps:0", "n_steps must be an integer >= 1, got 0"),
+        ("bptt_len:0", "bptt_len must be an integer >= 1, got 0"),
+        ("grid_every:0", "grid_every must be an integer >= 1, got 0"),
+        ("teacher_prob:1.5", "teacher_prob must be a probability in [0, 1] or a schedule, got 1.5"),
     ],
 )
 def test_a_setting_outside_its_valid_values_is_refused_naming_it(tmp_path, item, message):
-    with pytest.raises(ValueError, match=re.escape(f"Bad hyperparameter {message}")):
+    with pytest.raises(ValueError, match=re.escape(f"hyperparameter {message}")):
         run(tmp_path, "-n", "320", "--eval-freq", "-1", "--hyperparams", item)
     assert not os.path.exists(tmp_path / "bepal")  # nothing trained, no run folder
 

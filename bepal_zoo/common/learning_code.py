@@ -13,8 +13,9 @@ import bepal_envs
 # What shapes learning: the algorithm and policies, their networks, buffers and gradient exchange, and the
 # simulators. The settings plumbing (reading YAML, presets, schedules) is checked through what it produces,
 # the recorded settings; evaluation, logging and run-folder code may change under a running campaign, and so
-# may the envs' one-game PettingZoo face, which training never steps (NOT_LEARNING_CODE). A module that
-# leaves the fingerprint is not compared for runs that recorded it.
+# may the envs' one-game PettingZoo face, which training never steps, and the settings checks, which only
+# accept or refuse a value (NOT_LEARNING_CODE). A module that leaves the fingerprint is not compared for runs
+# that recorded it.
 _ZOO = Path(__file__).resolve().parent.parent
 _ENVS = Path(bepal_envs.__file__).resolve().parent
 _COMMON = _ZOO / "common"
@@ -23,15 +24,16 @@ LEARNING_CODE = (
     *(_COMMON / name for name in ("belief.py", "buffers.py", "comm.py", "distributed.py", "policies.py", "type_aliases.py")),
     _ENVS,
 )
-NOT_LEARNING_CODE = (_ENVS / "parallel_env.py",)
+NOT_LEARNING_CODE = (_ENVS / "parallel_env.py", _ENVS / "validation.py")
 #: versions of a learning module that learn the same: a change that leaves a seeded run bit-identical
 #: (``docs/developer.md``) lists its module's old and new hash here, so the runs in progress continue
 EQUIVALENT_CODE: dict[str, tuple[frozenset[str], ...]] = {
     # TeamVecEnv.step gives SB3's team rewards, BEPAL trains on step_team's per-agent ones (the same values)
     "bepal_envs/vec_env.py": (frozenset({"c20ea27a6cd802b8", "994e835e2cd7f751"}),),
     "bepal_zoo/bepal/bepal.py": (frozenset({"4e9d962bb42787ed", "590d12c8b85b28bf"}),),
-    # an object action array (core) and a bad n_envs (registry) are one clear error; valid input steps the same
-    "bepal_envs/core.py": (frozenset({"943c46666d145fdd", "eb3ca74a65ae12a9"}),),
+    # an object action array (core) and a bad n_envs (registry) are one clear error; valid input steps the same;
+    # the config checks moved to validation.py (core imports them from there)
+    "bepal_envs/core.py": (frozenset({"943c46666d145fdd", "eb3ca74a65ae12a9", "90cc6cd2c3ef2377"}),),
     "bepal_envs/registry.py": (frozenset({"5ef5749a3e112b37", "90a32b3066120641"}),),
     # MAGIC's [h ; messages] as policy.head_features, which the belief analyses read too (the same computation)
     "bepal_zoo/common/policies.py": (frozenset({"b12b0927e328fb10", "4c4363c0bf7b3461"}),),

@@ -7,21 +7,19 @@ advances all of them with one call; no Python loop runs over games or agents.
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
 from abc import ABC, abstractmethod
 from functools import cache
 from typing import Any, ClassVar
 
 import numpy as np
 
+# the settings checks live in validation.py; the games import them from here
+from bepal_envs.validation import check_choice as check_choice
+from bepal_envs.validation import check_fields as check_fields
+from bepal_envs.validation import choice_error as choice_error
+
 # Moves shared by the grid games, as (d_row, d_col): UP, RIGHT, DOWN, LEFT, STAY.
 MOVES = np.array([[-1, 0], [0, 1], [1, 0], [0, -1], [0, 0]], dtype=np.int64)
-
-
-def choice_error(kind: str, value: Any, choices: Any) -> ValueError:
-    """A ``ValueError`` naming the bad value and the valid choices."""
-    return ValueError(f"Unknown {kind} {value!r}; valid choices: {', '.join(map(str, sorted(choices)))}")
 
 
 def build_config(config_cls: type, defaults: dict[str, Any], overrides: dict[str, Any]) -> Any:
@@ -31,50 +29,6 @@ def build_config(config_cls: type, defaults: dict[str, Any], overrides: dict[str
         if key not in valid:
             raise choice_error(f"override for {config_cls.__name__}:", key, valid)
     return config_cls(**{**defaults, **overrides})
-
-
-def check_choice(kind: str, value: Any, choices: tuple[Any, ...]) -> None:
-    if value not in choices:
-        raise choice_error(kind, value, choices)
-
-
-def _is_integer(value: Any) -> bool:
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
-
-
-def _is_real(value: Any) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_) and math.isfinite(value)
-
-
-# what a config field of each annotated type may hold, and how an error names it
-_FIELD_TYPES: dict[str, tuple[Any, str]] = {
-    "int": (_is_integer, "an integer"),
-    "float": (_is_real, "a finite number"),
-    "bool": (lambda v: isinstance(v, bool | np.bool_), "true or false"),
-    "str": (lambda v: isinstance(v, str), "a string"),
-    "int | None": (lambda v: v is None or _is_integer(v), "null or an integer"),
-}
-
-
-def _bounds(low: float | None, high: float | None) -> str:
-    if low is not None and high is not None:
-        return f" in [{low}, {high}]"
-    return f" >= {low}" if low is not None else f" <= {high}" if high is not None else ""
-
-
-def check_fields(config: Any, limits: dict[str, tuple[float | None, float | None]]) -> None:
-    """Raise on the first field of ``config`` of the wrong type or outside its ``(low, high)`` limits, naming it.
-
-    Types come from the dataclass annotations (``int``, ``float``, ``bool``, ``str``, ``int | None``): a YAML ``'12'`` or
-    ``1.5`` for an integer, or ``'no'`` for a flag, would otherwise be accepted and misread by the rules.
-    """
-    for field in dataclasses.fields(config):
-        value = getattr(config, field.name)
-        valid, kind = _FIELD_TYPES.get(str(field.type), (lambda v: True, "any value"))
-        low, high = limits.get(field.name, (None, None))
-        ok = valid(value) and (value is None or ((low is None or value >= low) and (high is None or value <= high)))
-        if not ok:
-            raise ValueError(f"{type(config).__name__}.{field.name} must be {kind}{_bounds(low, high)}, got {value!r}")
 
 
 def gather_windows(padded: np.ndarray, rows: np.ndarray, cols: np.ndarray, vision: int) -> np.ndarray:
