@@ -136,7 +136,8 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
     cells = score_cells(runs, args.n_episodes, args.reps, args.seed, progress)
     rows = improvements(cells, args.reps, args.pairs)
     t1_md, t1_rows = table1(cells, rows)
-    has_table1 = any(c.label == c.algo and c.algo in PAPER_TABLE1 for c in cells)  # else every cell would read n/a
+    # else every cell would read n/a, or there would be no column
+    has_table1 = bool(t1_md) and any(c.label == c.algo and c.algo in PAPER_TABLE1 for c in cells)
     rel = os.path.relpath(out_dir, os.path.dirname(os.path.abspath(args.output)))
     if has_table1:
         columns = ["method", "env", "mean", "iqm", "iqm_ci_low", "iqm_ci_high", "seeds", "paper"]

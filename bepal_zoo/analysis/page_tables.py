@@ -16,7 +16,8 @@ from bepal_zoo.analysis.paper_values import PAIRS, PAPER_TABLE1, PAPER_TABLE3, T
 from bepal_zoo.analysis.scoring import Cell, env_digits, rank_in, verdict
 from bepal_zoo.analysis.statistics import format_budgets, format_interval, format_value, interval_estimates
 from bepal_zoo.common.run_folder import atomic_open
-from bepal_zoo.plots import ALGO_LABELS
+from bepal_zoo.plots import ALGO_LABELS, layouts, markdown_table
+from bepal_zoo.plots.layouts import MISSING
 from bepal_zoo.runs import Run
 
 
@@ -54,38 +55,39 @@ def improvement_table(rows: list[dict[str, Any]], min_seeds: int = 3, alpha: flo
 
 
 def table1(cells: list[Cell], rows: list[dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
-    """The paper's Table 1 layout, ours (IQM [CI]) beside the paper's value; and the same as CSV rows."""
+    """The paper's Table 1 layout (:func:`bepal_zoo.plots.layouts.table1`), ours (IQM [CI]) beside the paper's
+    value; and the same as CSV rows. Neither where no cell is on an env of Table 1 (it would have no column)."""
     by_key = {(c.label, c.env): c for c in cells}
     envs = [e for e in TABLE1_ENVS if any(c.env == e for c in cells)]
+    if not envs:
+        return [], []
     poi = {(r["first"], r["env"]): r for r in rows if (r["first"], r["second"]) in PAIRS}
-    md = ["| method | " + " | ".join(envs) + " |", "|---|" + "---|" * len(envs)]
+
+    def method_cell(algo: str, env: str) -> str:
+        d, paper, cell = env_digits(env), PAPER_TABLE1[algo].get(env), by_key.get((algo, env))
+        ours = MISSING if cell is None else format_interval(cell.stats["stochastic"]["iqm"], d)
+        return f"{ours} ({format_value(paper, d)})"
+
+    def improvement_cell(bepal: str, _baseline: str, env: str) -> str:
+        row = poi.get((bepal, env))
+        if row is None:
+            return MISSING
+        d = env_digits(env)
+        ours, theirs = format_value(row["advantage"][0], d), format_value(row["paper_advantage"], d)
+        seeds = " + ".join(map(str, row["seeds"]))  # P and p from a few seeds are rough: say how few
+        return f"{ours} ({theirs}), P = {row['poi'][0]:.2f}, p = {row['p']:.2f} ({seeds} seeds)"
+
+    header, table = layouts.table1(PAIRS, {env: env for env in envs}, method_cell, improvement_cell, "*Improvement*")
     records: list[list[Any]] = []
-    for bepal, baseline in PAIRS:
-        for algo in (bepal, baseline):
-            line = []
-            for env in envs:
-                d, paper = env_digits(env), PAPER_TABLE1[algo].get(env)
-                cell = by_key.get((algo, env))
-                if cell is None:
-                    line.append(f"n/a ({format_value(paper, d)})")
-                    records.append([ALGO_LABELS[algo], env, "", "", "", "", 0, paper])
-                    continue
-                iqm, mean = cell.stats["stochastic"]["iqm"], cell.stats["stochastic"]["mean"]
-                line.append(f"{format_interval(iqm, d)} ({format_value(paper, d)})")
-                records.append([ALGO_LABELS[algo], env, mean[0], iqm[0], iqm[1], iqm[2], len(cell.runs), paper])
-            md.append(f"| {ALGO_LABELS[algo]} | " + " | ".join(line) + " |")
-        line = []
+    for algo in (algo for pair in PAIRS for algo in pair):
         for env in envs:
-            row = poi.get((bepal, env))
-            if row is None:
-                line.append("n/a")
+            paper, cell = PAPER_TABLE1[algo].get(env), by_key.get((algo, env))
+            if cell is None:
+                records.append([ALGO_LABELS[algo], env, "", "", "", "", 0, paper])
                 continue
-            d = env_digits(env)
-            ours, theirs = format_value(row["advantage"][0], d), format_value(row["paper_advantage"], d)
-            seeds = " + ".join(map(str, row["seeds"]))  # P and p from a few seeds are rough: say how few
-            line.append(f"{ours} ({theirs}), P = {row['poi'][0]:.2f}, p = {row['p']:.2f} ({seeds} seeds)")
-        md.append("| *Improvement* | " + " | ".join(line) + " |")
-    return md, records
+            iqm, mean = cell.stats["stochastic"]["iqm"], cell.stats["stochastic"]["mean"]
+            records.append([ALGO_LABELS[algo], env, mean[0], iqm[0], iqm[1], iqm[2], len(cell.runs), paper])
+    return markdown_table(header, table, align_numbers=False).splitlines(), records
 
 
 def transfer_table(
@@ -99,9 +101,7 @@ def transfer_table(
 ) -> tuple[list[str], list[list[Any]]]:
     """Table 3: the ``source`` env's models of every label played on each of ``targets``."""
     labels = sorted({r.label for r in runs if r.env == source}, key=lambda name: (rank_in(ALGO_LABELS, name), name))
-    md = [f"| trained on {source}, played on | " + " | ".join(targets) + " |", "|---|" + "---|" * len(targets)]
-    paper = [format_value(PAPER_TABLE3.get(target), 2) for target in targets]
-    md.append("| paper (BEPAL-Broadcast, Transfer) | " + " | ".join(paper) + " |")
+    table = [["paper (BEPAL-Broadcast, Transfer)", *(format_value(PAPER_TABLE3.get(target), 2) for target in targets)]]
     records: list[list[Any]] = []
     for label in labels:
         members = [r for r in runs if r.env == source and r.label == label]
@@ -114,8 +114,8 @@ def transfer_table(
             stat = interval_estimates({"s": np.asarray(values)}, reps)["s"]["iqm"]
             line.append(format_interval(stat, 2))
             records.append([label, source, target, stat[0], stat[1], stat[2], len(values), PAPER_TABLE3.get(target)])
-        md.append(f"| {label} ({len(members)} seeds) | " + " | ".join(line) + " |")
-    return md, records
+        table.append([f"{label} ({len(members)} seeds)", *line])
+    return markdown_table([f"trained on {source}, played on", *targets], table, align_numbers=False).splitlines(), records
 
 
 def write_csv(path: str, header: list[str], rows: list[list[Any]]) -> None:

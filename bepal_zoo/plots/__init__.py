@@ -1,4 +1,5 @@
-"""Learning curves and tables of zoo runs (``bepal_zoo.plots.curves``, ``.table``, ``.summary``)."""
+"""Learning curves and tables of zoo runs (``bepal_zoo.plots.curves``, ``.table``, ``.summary``; ``.layouts``: the paper's
+Table 1 layout, which the benchmark page fills too)."""
 
 #: the paper's names of the algorithm presets
 ALGO_LABELS = {
@@ -11,8 +12,10 @@ ALGO_LABELS = {
 }
 
 
-def markdown_table(header: list[str], rows: list[list[str]], caption: str = "") -> str:
-    """A Markdown table, its first column left-aligned and the others (numbers) right-aligned."""
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
+def markdown_table(header: list[str], rows: list[list[str]], caption: str = "", align_numbers: bool = True) -> str:
+    """A Markdown table, its first column left-aligned and the others (numbers) right-aligned (``align_numbers``
+    off: every column as the renderer aligns it, for cells that are more than a number)."""
+    numbers = "---:" if align_numbers else "---"
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + [numbers] * (len(header) - 1)) + "|"]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     return "\n".join(lines) + (f"\n\n{caption}\n" if caption else "\n")

@@ -15,18 +15,19 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import os
 import sys
 
 import numpy as np
 
-from bepal_zoo.plots import ALGO_LABELS, markdown_table
+from bepal_zoo.plots import layouts, markdown_table
 from bepal_zoo.plots.curves import env_key
 from bepal_zoo.plots.learning_curves import eval_runs
 from bepal_zoo.cli_args import label_pair, run_command
 from bepal_zoo.cli import command_name
 
-MISSING = "n/a"
+MISSING = layouts.MISSING
 
 
 def final_score(log_folder: str, algo: str, env_id: str, key: str, last: int = 3) -> tuple[float, int] | None:
@@ -37,51 +38,54 @@ def final_score(log_folder: str, algo: str, env_id: str, key: str, last: int = 3
     return float(np.mean([np.mean(values[-last:]) for _, values in runs])), len(runs)
 
 
-def table_rows(
+@dataclasses.dataclass(frozen=True)
+class FinalScores:
+    """What the table shows: each env's column and direction, each ``(algo, env)``'s final score and seeds."""
+
+    columns: dict[str, str]
+    higher: dict[str, bool]
+    scores: dict[tuple[str, str], tuple[float, int]]
+
+    def improvement(self, method: str, baseline: str, env_id: str) -> float | None:
+        """``method``'s advantage over ``baseline`` in the metric's good direction; None where one is missing."""
+        a, b = self.scores.get((method, env_id)), self.scores.get((baseline, env_id))
+        if a is None or b is None:
+            return None
+        return a[0] - b[0] if self.higher[env_id] else b[0] - a[0]
+
+    def table(self, pairs: list[tuple[str, str]], digits: int) -> tuple[list[str], list[list[str]]]:
+        """Header and rows in Table 1's layout: ``digits`` decimals, a sign on the Improvement rows."""
+
+        def method_cell(algo: str, env_id: str) -> str:
+            score = self.scores.get((algo, env_id))
+            return MISSING if score is None else f"{score[0]:.{digits}f}"
+
+        def improvement_cell(method: str, baseline: str, env_id: str) -> str:
+            value = self.improvement(method, baseline, env_id)
+            return MISSING if value is None else f"{value:+.{digits}f}"
+
+        return layouts.table1(pairs, self.columns, method_cell, improvement_cell)
+
+
+def final_scores(
     log_folder: str,
     envs: list[str],
     pairs: list[tuple[str, str]],
     last: int = 3,
     key: str | None = None,
     lower_is_better: bool = False,
-) -> tuple[list[str], list[list[float | None]], list[str], dict[str, int]]:
-    """The table's numbers.
-
-    :return: column headers (``method`` then one per env), rows of values (None: missing), their row names,
-        and the seeds behind each ``"<algo>/<env>"`` cell that has runs
-    """
+) -> FinalScores:
+    """The final score of every algo of ``pairs`` on every env that has evaluated runs of it (in table order)."""
     keys = {env_id: env_key(env_id, key) for env_id in envs}
     higher = {env_id: not lower_is_better if direction is None else direction for env_id, (_, direction) in keys.items()}
-    header = ["method"] + [f"{env_id}: {metric} {'↑' if higher[env_id] else '↓'}" for env_id, (metric, _) in keys.items()]
-    rows: list[list[float | None]] = []
-    names: list[str] = []
-    seeds: dict[str, int] = {}
-    for method, baseline in pairs:
-        scores: dict[str, list[float | None]] = {}
-        for algo in (method, baseline):
-            scores[algo] = []
-            for env_id in envs:
-                score = final_score(log_folder, algo, env_id, keys[env_id][0], last)
-                scores[algo].append(None if score is None else score[0])
-                if score is not None:
-                    seeds[f"{algo}/{env_id}"] = score[1]
-            rows.append(scores[algo])
-            names.append(ALGO_LABELS.get(algo, algo))
-        improvement = []
-        for env_id, a, b in zip(envs, scores[method], scores[baseline], strict=True):
-            improvement.append(None if a is None or b is None else (a - b if higher[env_id] else b - a))
-        rows.append(improvement)
-        names.append("Improvement")
-    return header, rows, names, seeds
-
-
-def cells(rows: list[list[float | None]], names: list[str], digits: int) -> list[list[str]]:
-    """Rows as text: ``digits`` decimals, a sign on the Improvement rows, "n/a" for missing values."""
-    out = []
-    for name, row in zip(names, rows, strict=True):
-        sign = "+" if name == "Improvement" else ""
-        out.append([name] + [MISSING if value is None else f"{value:{sign}.{digits}f}" for value in row])
-    return out
+    columns = {env_id: f"{env_id}: {metric} {'↑' if higher[env_id] else '↓'}" for env_id, (metric, _) in keys.items()}
+    scores: dict[tuple[str, str], tuple[float, int]] = {}
+    for algo in dict.fromkeys(algo for pair in pairs for algo in pair):
+        for env_id in envs:
+            score = final_score(log_folder, algo, env_id, keys[env_id][0], last)
+            if score is not None:
+                scores[algo, env_id] = score
+    return FinalScores(columns, higher, scores)
 
 
 def main(argv: list[str] | None = None) -> str:
@@ -108,27 +112,26 @@ def main(argv: list[str] | None = None) -> str:
     if args.last < 1:
         parser.error(f"--last must be >= 1, got {args.last}")
     try:
-        header, rows, names, seeds = table_rows(
-            args.log_folder, args.envs, args.pairs, args.last, args.key, args.lower_is_better
-        )
+        scores = final_scores(args.log_folder, args.envs, args.pairs, args.last, args.key, args.lower_is_better)
     except ValueError as error:
         parser.error(str(error))
-    if not seeds:
+    if not scores.scores:
         pairs = " ".join(":".join(p) for p in args.pairs)
         print(f"No evaluated runs of {pairs} on {' '.join(args.envs)} under {args.log_folder}", file=sys.stderr)
-    counts = ", ".join(f"{cell} {n}" for cell, n in seeds.items()) or "none"
+    counts = ", ".join(f"{algo}/{env_id} {n}" for (algo, env_id), (_, n) in scores.scores.items()) or "none"
     caption = (
         f"Mean over seeds of each run's mean of its last {args.last} evaluations (↑ higher / ↓ lower is better); "
         f"Improvement: the first method's advantage over its baseline. Seeds: {counts}."
     )
-    table = markdown_table(header, cells(rows, names, args.digits), caption)
+    table = markdown_table(*scores.table(args.pairs, args.digits), caption)
     print(table, end="")
     if args.output:
         stem = os.path.splitext(args.output)[0]
         with open(f"{stem}.md", "w", encoding="utf-8") as file:
             file.write(table)
         with open(f"{stem}.csv", "w", encoding="utf-8", newline="") as file:
-            csv.writer(file).writerows([header, *cells(rows, names, 6)])
+            header, rows = scores.table(args.pairs, 6)
+            csv.writer(file).writerows([header, *rows])
         print(f"Saved {stem}.md and {stem}.csv")
     return table
 
