@@ -13,7 +13,7 @@ from typing import Any
 import torch as th
 
 from bepal_envs import ENV_SPECS, get_spec
-from bepal_envs.validation import ANYTHING, NULL, Rule, choice_error, integer, number, one_of
+from bepal_envs.validation import ANYTHING, FLAG, NULL, Rule, choice_error, integer, number, one_of
 from bepal_envs.registry import env_family
 from bepal_zoo.bepal.bepal import BEPAL
 from bepal_zoo.common import safe_load
@@ -185,6 +185,10 @@ VALUE_RULES: dict[str, Rule] = {
     "clip_range": one_of(number(above=0), SCHEDULE, NULL).noting("A2C"),
     "imitation_coef": one_of(number(at_least=0), SCHEDULE),
     "teacher_prob": one_of(number(0, 1, kind="a probability"), SCHEDULE),
+    "imitate_own_steps": FLAG,
+    "teacher_policy_gradient": FLAG,
+    "normalize_advantage": FLAG,
+    "bootstrap_time_limits": FLAG,
 }
 # The values a schedule may take over training (its start must also pass the rule above; a schedule may end at 0)
 SCHEDULE_RANGES: dict[str, tuple[float, float]] = {

@@ -332,6 +332,8 @@ def test_paper_protocol_learns_the_gate_on_traffic_junction(algo):
         ("bptt_len:0", "bptt_len must be an integer >= 1, got 0"),
         ("grid_every:0", "grid_every must be an integer >= 1, got 0"),
         ("teacher_prob:1.5", "teacher_prob must be a probability in [0, 1] or a schedule, got 1.5"),
+        ("imitate_own_steps:2", "imitate_own_steps must be true or false, got 2"),
+        ("teacher_policy_gradient:never", "teacher_policy_gradient must be true or false, got 'never'"),
     ],
 )
 def test_a_setting_outside_its_valid_values_is_refused_naming_it(tmp_path, item, message):
