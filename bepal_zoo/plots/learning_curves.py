@@ -110,7 +110,13 @@ def plot(
         for steps, values in runs:  # every seed, thin
             ax.plot(steps, values, color=color, alpha=0.35, linewidth=0.8)
         steps, values = align(runs)  # seeds log at different steps (the paper protocol's updates vary in size)
-        ax.plot(steps, values.mean(0), color=color, linewidth=2, label=f"{label} (mean of {len(runs)} seeds)")
+        ax.plot(
+            steps,
+            values.mean(0),
+            color=color,
+            linewidth=2,
+            label=f"{label} (mean of {len(runs)} seeds)" if len(runs) > 1 else f"{label} (1 seed)",
+        )
     for position, label in marks or []:  # e.g. where a teacher warm-up ends
         ax.axvline(position, color="gray", linestyle="--", linewidth=1)
         ax.annotate(label, (position, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points")

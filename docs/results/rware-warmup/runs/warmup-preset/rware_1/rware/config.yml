@@ -1,0 +1,23 @@
+aux_coef: 1.0
+batch_size: 16
+bptt_len: 10
+clip_range: 0.2
+ent_coef: 0.01
+gae_lambda: 0.95
+gamma: 0.99
+grid_coef: 0.0
+imitation_coef: 0.5
+learning_rate: 0.001
+max_grad_norm: 0.5
+n_envs: 64
+n_epochs: 4
+n_steps: 50
+n_timesteps: 300000
+num_threads: 1
+policy_kwargs:
+  hidden_size: 64
+seed: 1
+teacher_prob: 1.0
+teacher_steps: 3000000
+vector_coef: 1.0
+vf_coef: 0.01
