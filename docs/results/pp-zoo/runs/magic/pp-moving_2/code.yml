@@ -16,5 +16,5 @@ bepal_zoo/common/belief.py: d4d69d18c92a2bc2
 bepal_zoo/common/buffers.py: e04dd9d1f66fb036
 bepal_zoo/common/comm.py: 945ddaf40f9bec1c
 bepal_zoo/common/distributed.py: a70da6a65786cf39
-bepal_zoo/common/policies.py: b12b0927e328fb10
+bepal_zoo/common/policies.py: 4c4363c0bf7b3461
 bepal_zoo/common/type_aliases.py: 3f0916c213e327a2
