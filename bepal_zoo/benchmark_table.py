@@ -36,14 +36,16 @@ from bepal_envs import get_spec
 from bepal_zoo.analysis.fresh_evaluation import EVAL_SEED
 from bepal_zoo.analysis.page_tables import improvement_table, runs_table, table1, transfer_table, write_csv, write_table
 from bepal_zoo.analysis.paper_values import PAPER_TABLE1
-from bepal_zoo.analysis.scoring import SCORES_COLUMNS, improvement_records, improvements, score_cells
+from bepal_zoo.analysis.scoring import SCORES_COLUMNS, Cell, improvement_records, improvements, score_cells
 from bepal_zoo.analysis.statistics import require_rliable
 from bepal_zoo.cli import command_name
 from bepal_zoo.cli_args import add_env_packages_argument, command_status, label_pair, parse_command_line, run_command
 from bepal_zoo.common.extras import pyplot
 from bepal_zoo.common.run_folder import atomic_open, check_writable
 from bepal_zoo.common.threads import set_num_threads
-from bepal_zoo.plots.curves import plot_iqm_curves
+from bepal_zoo.plots import ALGO_LABELS
+from bepal_zoo.plots.logged_curves import Curve, read_curve
+from bepal_zoo.plots.panels import plot_panels
 from bepal_zoo.runs import Run, find_runs
 from bepal_zoo.ship import ship, write_zoo_readme, zoo_table
 
@@ -168,7 +170,7 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
     for protocol in protocols:
         name = "curves.png" if protocol == "zoo" or len(protocols) == 1 else f"curves_{protocol}.png"
         figures[protocol] = name
-        plot_iqm_curves([c for c in cells if c.protocol == protocol], os.path.join(out_dir, name), min(args.reps, 2000))
+        plot_training_curves([c for c in cells if c.protocol == protocol], os.path.join(out_dir, name), min(args.reps, 2000))
     lines = [
         "# Benchmark",
         "",
@@ -229,6 +231,17 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
             "",
         ]
     return "\n".join(lines)
+
+
+def plot_training_curves(cells: list[Cell], path: str, reps: int) -> None:
+    """Figure 2 style: per env, each label's IQM over seeds of every evaluation, 95 % bootstrap band."""
+    curves: dict[str, dict[str, list[Curve]]] = {}
+    for cell in cells:
+        metric = get_spec(cell.env).game.score[0]
+        curves.setdefault(cell.env, {})[cell.label] = [read_curve(run.folder, metric) for run in cell.runs]
+    ylabels = {env: get_spec(env).game.score[0].replace("_", " ") for env in curves}
+    suptitle = "Training evaluations: IQM over seeds, 95 % bootstrap band"
+    plot_panels(curves, ylabels, [path], "iqm", names=ALGO_LABELS, xlabel="env-steps", suptitle=suptitle, reps=reps)
 
 
 def _argv_for_page(args: argparse.Namespace) -> list[str]:

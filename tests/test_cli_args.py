@@ -16,7 +16,7 @@ import pytest
 from bepal_zoo import cli
 from bepal_zoo.cli_args import command_status, run_command
 from bepal_zoo.common.extras import MissingExtra
-from bepal_zoo.plots.learning_curves import align
+from bepal_zoo.plots.logged_curves import align
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 

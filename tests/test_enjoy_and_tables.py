@@ -16,6 +16,7 @@ from bepal_zoo.common.extras import MissingExtra
 from bepal_zoo.enjoy import enjoy
 from bepal_zoo.runs import run_env_kwargs
 from bepal_zoo.plots import curves, table
+from bepal_zoo.plots.logged_curves import align
 from bepal_zoo.train import train
 
 th.set_num_threads(1)
@@ -127,9 +128,9 @@ def test_enjoy_records_a_gif_of_game_0(root, tmp_path, capsys):
 
 
 def test_curves_align_seeds_and_write_png_and_pdf(root, tmp_path):
-    steps, values = curves.align([(np.array([0, 10]), np.array([0.0, 1.0])), (np.array([5, 15]), np.array([2.0, 3.0]))])
+    steps, values = align([(np.array([0, 10]), np.array([0.0, 1.0])), (np.array([5, 15]), np.array([2.0, 3.0]))])
     assert steps.tolist() == [5, 10] and np.allclose(values, [[0.5, 1.0], [2.0, 2.5]])  # no extrapolation
-    steps, values = curves.align([(np.array([1, 2]), np.array([1.0, 2.0])), (np.array([1, 2, 3]), np.array([3.0, 4.0, 5.0]))])
+    steps, values = align([(np.array([1, 2]), np.array([1.0, 2.0])), (np.array([1, 2, 3]), np.array([3.0, 4.0, 5.0]))])
     assert steps.tolist() == [1, 2] and values.tolist() == [[1.0, 2.0], [3.0, 4.0]]
     out = tmp_path / "fig.png"
     paths = curves.main(["-f", root, "--algos", "bepal", "tarmac", "--envs", "pp", "tj-easy", "-o", str(out)])

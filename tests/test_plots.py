@@ -1,10 +1,14 @@
 import os
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
-from bepal_zoo.plots.learning_curves import main, read_curve, running_mean
+from bepal_zoo.plots import curves, panels
+from bepal_zoo.plots.learning_curves import main
+from bepal_zoo.plots.logged_curves import read_curve, running_mean
 from bepal_zoo.plots.summary import summary_rows
 
 
@@ -17,6 +21,7 @@ def fake_run(folder, offset):
         results=np.ones((3, 4)) * offset,
         ep_lengths=np.full((3, 4), 40),
         success=np.linspace(0, 1, 12).reshape(3, 4),
+        steps_to_capture=np.full((3, 4), 40.0 - offset),
     )
 
 
@@ -98,12 +103,111 @@ def test_curves_of_algos_from_several_run_roots_each_from_the_first_root_that_ha
         os.makedirs(folder)
         (folder / "progress.csv").write_text(f"time/total_timesteps,train/talk_rate\n100,{value}\n200,{value}\n")
     drawn = {}
-    monkeypatch.setattr("bepal_zoo.plots.learning_curves.plot", lambda curves, *rest: drawn.update(curves))
+    monkeypatch.setattr("bepal_zoo.plots.learning_curves.plot_panels", lambda curves, *rest, **kw: drawn.update(curves["pp"]))
     roots = [str(tmp_path / "a"), str(tmp_path / "b")]
     main(["-f", *roots, "--algos", "tarmac", "magic", "--env", "pp", "--source", "train", "--key", "train/talk_rate"])
     assert [c[1].tolist() for c in drawn["tarmac"]] == [[0.1, 0.1]] and [c[1].tolist() for c in drawn["magic"]] == [[0.5, 0.5]]
     with pytest.raises(FileNotFoundError, match="No runs of bepal on pp under"):  # the command: one line (run_command)
         main(["-f", *roots, "--algos", "bepal", "--env", "pp"])
+
+
+# two seeds evaluated at different steps: aligned on 50, 100, 150, 200 they are [1.5, 2, 2.5, 3] and [2, 2.5, 3, 5]
+SEEDS = [(np.array([0, 100, 200]), np.array([1.0, 2.0, 3.0])), (np.array([50, 150, 200]), np.array([2.0, 3.0, 5.0]))]
+
+
+@pytest.mark.parametrize(
+    "band, legends, thin_lines, shaded",
+    [
+        ("std", ["BEPAL-Broadcast (2 seeds)", "tarmac (1 seed)"], 0, 2),
+        ("iqm", ["BEPAL-Broadcast (2)", "tarmac (1)"], 0, 2),
+        ("seeds", ["BEPAL-Broadcast (mean of 2 seeds)", "tarmac (1 seed)"], 3, 0),
+    ],
+)
+def test_one_drawing_summarises_seeds_by_each_band_with_marks_and_levels_in_every_panel(band, legends, thin_lines, shaded):
+    drawn = {"pp": {"bepal": SEEDS, "tarmac": SEEDS[:1]}, "tj-easy": {"tarmac": SEEDS[1:], "bepal": SEEDS}}
+    figure = panels.plot_panels(
+        drawn,
+        {"pp": "steps", "tj-easy": "success"},
+        [],  # drawn, not saved
+        band,
+        names={"bepal": "BEPAL-Broadcast"},
+        order=["bepal", "tarmac"],
+        marks=[(150.0, "teacher")],
+        levels=[(0.5, "untrained")],
+        reps=50,
+    )
+    first, second = figure.axes
+    assert [first.get_title(), first.get_xlabel(), first.get_ylabel(), second.get_ylabel()] == [
+        "pp",
+        "env steps",
+        "steps",
+        "success",
+    ]
+    assert [t.get_text() for t in first.get_legend().get_texts()] == legends
+    # each label's summary (and with "seeds" each seed as logged, thin), then the mark's and the level's lines
+    assert len(first.lines) == 2 + thin_lines + 2 and len(first.collections) == shaded
+    summary = next(line for line in first.lines if line.get_label() == legends[0])
+    assert summary.get_xdata().tolist() == [50, 100, 150, 200]  # aligned: the range both seeds cover
+    assert np.allclose(summary.get_ydata(), [1.75, 2.25, 2.75, 4.0])  # mean and IQM of two seeds alike
+    if band == "seeds":
+        assert first.lines[0].get_xdata().tolist() == [0, 100, 200]
+    if band == "std":  # one standard deviation either side: 0.25 at 50, 1 at 200
+        band_ys = first.collections[0].get_paths()[0].vertices[:, 1]
+        assert np.isclose(band_ys.min(), 1.5) and np.isclose(band_ys.max(), 5.0)
+    for ax in (first, second):
+        assert [t.get_text() for t in ax.texts] == ["teacher", "untrained"]
+        assert list(ax.lines[-2].get_xdata()) == [150.0, 150.0] and list(ax.lines[-1].get_ydata()) == [0.5, 0.5]
+    colors = {ax: {line.get_label(): line.get_color() for line in ax.lines} for ax in (first, second)}
+    assert colors[first][legends[0]] == colors[second][legends[0]] != colors[first][legends[1]]  # a label, one colour
+    with pytest.raises(ValueError, match="band must be one of std, iqm, seeds, got 'median'"):
+        panels.plot_panels(drawn, {"pp": "steps", "tj-easy": "success"}, [], "median")
+
+
+def test_each_figure_keeps_its_files_titles_axis_labels_and_legends(tmp_path, monkeypatch):
+    from bepal_zoo.benchmark_table import plot_training_curves
+
+    for algo, seeds in (("bepal", 2), ("tarmac", 1)):
+        for env in ("pp", "tj-easy"):
+            for seed in range(1, seeds + 1):
+                fake_run(tmp_path / algo / f"{env}_{seed}", seed)
+    saved = []
+
+    def record(figure, path, *args, **kwargs):
+        axes = [ax for ax in figure.axes if ax.get_visible()]
+        texts = [
+            (ax.get_title(), ax.get_xlabel(), ax.get_ylabel(), [t.get_text() for t in ax.get_legend().get_texts()])
+            for ax in axes
+        ]
+        saved.append((os.path.basename(path), figure._suptitle.get_text() if figure._suptitle else None, texts))
+
+    monkeypatch.setattr(Figure, "savefig", record)
+    curves.main(["-f", str(tmp_path), "--algos", "bepal", "tarmac", "--envs", "pp", "tj-easy", "-o", str(tmp_path / "c.png")])
+    legends = ["BEPAL-Broadcast (2 seeds)", "TarMAC (1 seed)"]
+    panels_of_curves = [
+        ("pp", "env steps", "steps_to_capture (lower is better)", legends),
+        ("tj-easy", "env steps", "success (higher is better)", legends),
+    ]
+    assert saved == [("c.png", None, panels_of_curves), ("c.pdf", None, panels_of_curves)]
+    saved.clear()
+    main(["-f", str(tmp_path), "--algos", "bepal", "tarmac", "--env", "pp", "--key", "success", "-o", str(tmp_path / "l.png")])
+    assert saved == [("l.png", None, [("pp", "env steps", "success", ["bepal (mean of 2 seeds)", "tarmac (1 seed)"])])]
+    saved.clear()
+    cells = [
+        SimpleNamespace(
+            env=env, label=algo, runs=[SimpleNamespace(folder=str(tmp_path / algo / f"{env}_{s}")) for s in range(1, n + 1)]
+        )
+        for env in ("pp", "tj-easy")
+        for algo, n in (("bepal", 2), ("tarmac", 1))
+    ]
+    plot_training_curves(cells, str(tmp_path / "curves.png"), 50)
+    legends = ["BEPAL-Broadcast (2)", "TarMAC (1)"]
+    assert saved == [
+        (
+            "curves.png",
+            "Training evaluations: IQM over seeds, 95 % bootstrap band",
+            [("pp", "env-steps", "steps to capture", legends), ("tj-easy", "env-steps", "success", legends)],
+        )
+    ]
 
 
 def test_summary_table(tmp_path):

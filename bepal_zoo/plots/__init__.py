@@ -1,5 +1,7 @@
-"""Learning curves and tables of zoo runs (``bepal_zoo.plots.curves``, ``.table``, ``.summary``; ``.layouts``: the paper's
-Table 1 layout, which the benchmark page fills too)."""
+"""Learning curves and tables of zoo runs (the commands ``bepal_zoo.plots.curves``, ``.learning_curves``, ``.table``,
+``.summary``; ``.panels``: the one drawing of learning curves, which the benchmark page's figure uses too;
+``.logged_curves``: a run's logged curves and the alignment of seeds; ``.layouts``: the paper's Table 1 layout, which
+the benchmark page fills too)."""
 
 #: the paper's names of the algorithm presets
 ALGO_LABELS = {

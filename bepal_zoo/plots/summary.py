@@ -13,7 +13,7 @@ import numpy as np
 import yaml
 
 from bepal_envs import get_spec
-from bepal_zoo.plots.learning_curves import read_curve
+from bepal_zoo.plots.logged_curves import read_curve
 from bepal_zoo.cli_args import env_id_type, exit_with_error, run_command
 from bepal_zoo.runs import run_folders
 from bepal_zoo.cli import command_name

@@ -23,7 +23,7 @@ import numpy as np
 
 from bepal_zoo.plots import layouts, markdown_table
 from bepal_zoo.plots.curves import env_key
-from bepal_zoo.plots.learning_curves import eval_runs
+from bepal_zoo.plots.logged_curves import eval_runs
 from bepal_zoo.cli_args import label_pair, run_command
 from bepal_zoo.cli import command_name
 
