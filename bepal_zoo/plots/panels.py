@@ -17,7 +17,7 @@ marks (where a teacher warm-up ends) and horizontal levels (the score of untrain
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -90,8 +90,10 @@ def plot_panels(
     if not curves:
         raise ValueError("no panels to draw")
     plt = pyplot()
-    palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     labels = dict.fromkeys([*(order or []), *(label for runs in curves.values() for label in runs)])
+    palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    if len(labels) > len(palette):  # one colour per label across the panels: past the cycle, a larger palette
+        palette = [plt.get_cmap("tab20")(i) for i in range(20)]
     colors = {label: palette[i % len(palette)] for i, label in enumerate(labels)}
     ncols = min(len(curves), MAX_COLUMNS)
     nrows = -(-len(curves) // ncols)
@@ -125,7 +127,7 @@ def _draw_lines(
     runs: Mapping[str, Sequence[Curve]],
     band: str,
     reps: int,
-    colors: Mapping[str, str],
+    colors: Mapping[str, Any],
     names: Mapping[str, str],
 ) -> None:
     """Each label's line in panel ``title``: its seeds aligned and summarised by ``band``, with the band's shading."""
