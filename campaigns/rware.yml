@@ -1,4 +1,4 @@
-# The Robotic Warehouse zoo (Table 1, RWARE column): teacher warm-up then RL, as hyperparams/<algo>.yml,
+# The Robotic Warehouse zoo (Table 1, RWARE column): a DAgger teacher warm-up (1.5M) then RL, as hyperparams/<algo>.yml,
 # 3 seeds, 4M env-steps. python -m bepal_zoo.campaign campaigns/rware.yml --jobs 2
 name: rware-zoo
 log_folder: ~/bepal-runs/rware-zoo

@@ -81,9 +81,8 @@ tj-hard-add0.1:
   n_timesteps: 10000000
   n_steps: 80
 
-# Robotic Warehouse (also used for every rware-<size>-<n>ag id): the heuristic teacher acts for the first
-# teacher_steps (a sharp switch; the authors' teacher acts for about the first 6,000 of 8,001 epochs, so 3M of 4M
-# here) while the policy imitates it; then RL goes on alone.
+# Robotic Warehouse (also used for every rware-<size>-<n>ag id): a warm-up with the heuristic teacher for the
+# first teacher_steps, then RL alone (a sharp switch).
 rware:
   n_timesteps: 4000000
   n_steps: 50
@@ -100,9 +99,13 @@ rware:
   bptt_len: 10
   num_threads: 1
   policy_kwargs: {hidden_size: 64}
-  teacher_prob: 1.0
-  teacher_steps: 3000000
-  imitation_coef: 0.5
+  # DAgger warm-up (docs/results/rware-warmup/): the teacher acts in half of the steps, its action is imitated on
+  # every step (the policy's own too), and the teacher's steps stay out of the policy gradient
+  teacher_prob: 0.5
+  teacher_steps: 1500000
+  imitation_coef: 5.0
+  imitate_own_steps: true
+  teacher_policy_gradient: false
 
 # Google Research Football academy 3 vs 1 with keeper: a goal needs a pass around the defender, which
 # scoring-reward PPO did not find in 725k env-steps (docs/results/grf-scoring-reward/); the heuristic teacher
