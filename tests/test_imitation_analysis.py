@@ -50,6 +50,10 @@ def test_the_memoryless_bound_finds_a_rule_in_the_observation_and_none_in_noise(
     rule = observations[..., :3].argmax(-1)  # the action is written in the observation
     rate, nll = memoryless_bound(observations, rule, epochs=30, hidden=32)
     assert rate > 0.9 and nll < 0.4
+    # the sign of a product needs a hidden layer: a linear model (hidden 0) is left at chance
+    product = (observations[..., 0] * observations[..., 1] > 0).astype(np.int64)
+    assert memoryless_bound(observations, product, epochs=30, hidden=0)[0] < 0.65
+    assert memoryless_bound(observations, product, epochs=30, hidden=32)[0] > 0.8
     noise = rng.integers(0, 3, size=rule.shape)
     rate, _ = memoryless_bound(observations, noise, epochs=30, hidden=32)
     assert rate < 0.5

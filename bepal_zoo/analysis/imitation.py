@@ -80,8 +80,9 @@ def teacher_data(env: Any, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
 def memoryless_bound(
     observations: np.ndarray, actions: np.ndarray, epochs: int = 30, hidden: int = 256, seed: int = 0
 ) -> tuple[float, float]:
-    """Fit an MLP from one agent's observation to the teacher's action on the first 3/4 of the games and return
-    its (agreement, NLL) on the last quarter: what the observation alone tells about the teacher's choice."""
+    """Fit an MLP (two ReLU layers of ``hidden`` units; 0: a linear model) from one agent's observation to the
+    teacher's action on the first 3/4 of the games and return its (agreement, NLL) on the last quarter: what the
+    observation alone tells about the teacher's choice."""
     th.manual_seed(seed)
     n_games, n_actions = observations.shape[1], int(actions.max()) + 1
     split = max(1, n_games * 3 // 4)
@@ -93,12 +94,17 @@ def memoryless_bound(
         return th.as_tensor(x.reshape(-1, x.shape[-1])), th.as_tensor(actions[:, games].reshape(-1))
 
     (x_fit, y_fit), (x_test, y_test) = flat(slice(0, split)), flat(slice(split, n_games))
-    net = th.nn.Sequential(
-        th.nn.Linear(x_fit.shape[1], hidden),
-        th.nn.ReLU(),
-        th.nn.Linear(hidden, hidden),
-        th.nn.ReLU(),
-        th.nn.Linear(hidden, max(n_actions, 2)),
+    n_out = max(n_actions, 2)
+    net: th.nn.Module = (  # hidden 0: a linear model, to see how much the fit needs a network's width
+        th.nn.Linear(x_fit.shape[1], n_out)
+        if hidden == 0
+        else th.nn.Sequential(
+            th.nn.Linear(x_fit.shape[1], hidden),
+            th.nn.ReLU(),
+            th.nn.Linear(hidden, hidden),
+            th.nn.ReLU(),
+            th.nn.Linear(hidden, n_out),
+        )
     )
     optimizer = th.optim.Adam(net.parameters(), lr=1e-3)
     for _ in range(epochs):
@@ -125,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--games", type=int, default=32, help="games played at once")
     parser.add_argument("--agreement-steps", type=int, default=500, help="steps per game the agreement is measured on")
     parser.add_argument("--memoryless-bound", action="store_true", help="also fit the memoryless imitator (about a minute)")
+    parser.add_argument("--bound-hidden", type=int, default=256, help="width of its two layers (0: a linear model)")
     parser.add_argument("--seed", type=int, default=10_000, help="seed of the games and the sampled actions")
     parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads")
     parser.add_argument("-o", "--output", help="also write the table to this markdown file")
@@ -140,6 +147,8 @@ def main(argv: list[str] | None = None) -> None:
     missing = [path for path in args.models if not os.path.isfile(path)]
     if missing:
         exit_with_error(f"no model file {missing[0]!r}")
+    if args.bound_hidden < 0:
+        exit_with_error(f"--bound-hidden must be >= 0 (0: a linear model), got {args.bound_hidden}")
     for flag in ("episodes", "games", "agreement_steps"):
         if getattr(args, flag) < 1:
             exit_with_error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
@@ -157,8 +166,18 @@ def main(argv: list[str] | None = None) -> None:
     rows = [["the teacher", f"{teacher:.2f}", "1.00", "-", "-", "-"]]
     if args.memoryless_bound:
         env = fresh_env()
-        rate, nll = memoryless_bound(*teacher_data(env, args.agreement_steps))
-        rows.append(["memoryless imitator (held-out teacher games)", "-", "-", "-", "-", f"{rate:.3f} (NLL {nll:.3f})"])
+        rate, nll = memoryless_bound(*teacher_data(env, args.agreement_steps), hidden=args.bound_hidden)
+        width = f"2 x {args.bound_hidden} units" if args.bound_hidden else "linear"
+        rows.append(
+            [
+                f"memoryless imitator ({width}, held-out teacher games)",
+                "-",
+                "-",
+                "-",
+                "-",
+                f"{rate:.3f} (NLL {nll:.3f})",
+            ]
+        )
     for path in args.models:
         try:
             model = load_model(path)  # without an env: no belief decoders, which play no part here
