@@ -219,7 +219,8 @@ def test_rware_trains_end_to_end_with_the_teacher_warm_up(tmp_path):
     evaluations = np.load(os.path.join(folder, "evaluations.npz"))
     assert evaluations["deliveries_per_agent"].shape == (2, 2)
     model = BEPAL.load(os.path.join(folder, "rware-tiny-2ag.zip"))
-    assert model.teacher_steps == 160 and model.imitation_coef == 0.5
+    assert model.teacher_steps == 160 and model.imitation_coef == 5.0  # the preset's DAgger warm-up, saved with it
+    assert model.imitate_own_steps and not model.teacher_policy_gradient and model.teacher_prob == 0.5
 
 
 def test_set_num_threads_limits_torch_and_numpy_blas():
