@@ -35,7 +35,7 @@ EQUIVALENT_CODE: dict[str, tuple[frozenset[str], ...]] = {
     # an object action array (core) and a bad n_envs (registry) are one clear error; valid input steps the same;
     # the config checks moved to validation.py (core imports them from there)
     "bepal_envs/core.py": (frozenset({"943c46666d145fdd", "eb3ca74a65ae12a9", "90cc6cd2c3ef2377"}),),
-    "bepal_envs/registry.py": (frozenset({"5ef5749a3e112b37", "90a32b3066120641"}),),
+    "bepal_envs/registry.py": (frozenset({"5ef5749a3e112b37", "90a32b3066120641", "25a8ee52ccb24a81"}),),
     # MAGIC's [h ; messages] as policy.head_features, which the belief analyses read too (the same computation)
     "bepal_zoo/common/policies.py": (frozenset({"b12b0927e328fb10", "4c4363c0bf7b3461"}),),
 }

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numbers
 
 import re
 from typing import Any, NamedTuple
@@ -12,6 +11,7 @@ from bepal_envs.football import Football, FootballConfig
 from bepal_envs.predator_prey import PredatorPrey, PredatorPreyConfig
 from bepal_envs.subproc import SubprocGame
 from bepal_envs.traffic_junction import TrafficJunction, TrafficJunctionConfig
+from bepal_envs.validation import integer
 from bepal_envs.warehouse import SIZES, RoboticWarehouse, WarehouseConfig
 
 
@@ -130,8 +130,7 @@ def get_spec(env_id: str) -> EnvSpec:
 def make_game(env_id: str, n_envs: int, seed: int | None = None, **overrides: Any) -> BatchedGame:
     """The batched simulator of ``env_id`` with ``n_envs`` games; ``overrides`` replace config fields."""
     spec = get_spec(env_id)
-    if isinstance(n_envs, bool) or not isinstance(n_envs, numbers.Integral) or n_envs < 1:
-        raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+    integer(at_least=1).check("n_envs", n_envs)
     config = build_config(spec.config, spec.defaults, overrides)
     if getattr(config, "n_workers", 1) > 1 and n_envs > 1:
         return SubprocGame(spec.game, config, n_envs, seed)
