@@ -30,8 +30,10 @@ from bepal_zoo.cli_args import (
     add_env_packages_argument,
     env_id_type,
     exit_with_error,
+    non_negative_int,
     parse_command_line,
     parse_key_values,
+    positive_int,
     run_command,
 )
 from bepal_zoo.common.evaluation import EpisodeQuota, evaluate_team_policy, play_team_policy
@@ -127,11 +129,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="env settings the models were trained with"
     )
-    parser.add_argument("--episodes", type=int, default=64, help="episodes played per model and way of acting")
-    parser.add_argument("--games", type=int, default=32, help="games played at once")
-    parser.add_argument("--agreement-steps", type=int, default=500, help="steps per game the agreement is measured on")
+    parser.add_argument("--episodes", type=positive_int, default=64, help="episodes played per model and way of acting")
+    parser.add_argument("--games", type=positive_int, default=32, help="games played at once")
+    parser.add_argument("--agreement-steps", type=positive_int, default=500, help="steps per game for the agreement")
     parser.add_argument("--memoryless-bound", action="store_true", help="also fit the memoryless imitator (about a minute)")
-    parser.add_argument("--bound-hidden", type=int, default=256, help="width of its two layers (0: a linear model)")
+    parser.add_argument("--bound-hidden", type=non_negative_int, default=256, help="its two layers' width (0: linear)")
     parser.add_argument("--seed", type=int, default=10_000, help="seed of the games and the sampled actions")
     parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads")
     parser.add_argument("-o", "--output", help="also write the table to this markdown file")
@@ -147,11 +149,6 @@ def main(argv: list[str] | None = None) -> None:
     missing = [path for path in args.models if not os.path.isfile(path)]
     if missing:
         exit_with_error(f"no model file {missing[0]!r}")
-    if args.bound_hidden < 0:
-        exit_with_error(f"--bound-hidden must be >= 0 (0: a linear model), got {args.bound_hidden}")
-    for flag in ("episodes", "games", "agreement_steps"):
-        if getattr(args, flag) < 1:
-            exit_with_error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
     set_num_threads(args.num_threads)
     metric, _ = get_spec(args.env).game.score
 
