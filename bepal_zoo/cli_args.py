@@ -181,6 +181,41 @@ def add_play_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--num-threads", type=non_negative_int, default=1, help="torch and BLAS threads (0: their defaults)")
 
 
+# ------------------------------------------------------------------- analyses of a list of model files
+def add_model_files_arguments(
+    parser: argparse.ArgumentParser, env_help: str, episodes: int, games: int, models_required: bool = True
+) -> None:
+    """The flags of an analysis that plays model files on fresh games of one env (``analysis.graphs``,
+    ``analysis.imitation``): ``--env``, ``--models``, ``--env-kwargs``, ``--episodes``, ``--games``, ``--seed``,
+    ``--num-threads`` and ``-o``."""
+    parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help=env_help)
+    models = {"nargs": "+", "required": True} if models_required else {"nargs": "*", "default": []}
+    parser.add_argument("--models", **models, help="model zip files (e.g. a run's checkpoints)")
+    parser.add_argument(
+        "--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="env settings the models were trained with"
+    )
+    parser.add_argument("--episodes", type=positive_int, default=episodes, help="episodes played per model")
+    parser.add_argument("--games", type=positive_int, default=games, help="games played at once")
+    parser.add_argument("--seed", type=int, default=10_000, help="seed of the games and the sampled actions")
+    parser.add_argument("--num-threads", type=non_negative_int, default=1, help="torch and BLAS threads (0: their defaults)")
+    parser.add_argument("-o", "--output", help="also write the table to this markdown file")
+
+
+def check_model_files(paths: list[str]) -> None:
+    """Exit with a one-line error naming the first of ``paths`` that is not a file."""
+    missing = [path for path in paths if not os.path.isfile(path)]
+    if missing:
+        exit_with_error(f"no model file {missing[0]!r}")
+
+
+def print_table(table: str, output: str | None) -> None:
+    """Print a Markdown ``table`` and, with ``output`` (``-o``), write it to that file too."""
+    print(table)
+    if output:
+        with open(output, "w") as file:
+            file.write(table + "\n")
+
+
 # ----------------------------------------------------------------------------------------- ending a command
 def command_status(work: Callable[[], object]) -> int:
     """Run a command's ``work`` and return its exit status, the one way every command ends: bad input (a

@@ -14,7 +14,6 @@ that does not see the prey hears one that does, and the density over the episode
 from __future__ import annotations
 
 import argparse
-import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,10 +28,12 @@ from bepal_zoo.common.threads import set_num_threads
 from bepal_zoo.plots import markdown_table
 from bepal_zoo.cli_args import (
     add_env_packages_argument,
-    env_id_type,
+    add_model_files_arguments,
+    check_model_files,
     exit_with_error,
     parse_command_line,
     parse_key_values,
+    print_table,
     run_command,
 )
 from bepal_zoo.cli import command_name
@@ -122,16 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help="a Predator-Prey env id")
-    parser.add_argument("--models", nargs="+", required=True, help="model zip files (e.g. a run's checkpoints)")
-    parser.add_argument(
-        "--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="env settings the models were trained with"
-    )
-    parser.add_argument("--episodes", type=int, default=256, help="episodes played per model")
-    parser.add_argument("--games", type=int, default=128, help="games played at once")
-    parser.add_argument("--seed", type=int, default=10_000, help="seed of the games and the sampled actions")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads")
-    parser.add_argument("-o", "--output", help="also write the table to this markdown file")
+    add_model_files_arguments(parser, "a Predator-Prey env id", episodes=256, games=128)
     add_env_packages_argument(parser)
     return parser
 
@@ -139,9 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> None:
     args = parse_command_line(build_parser, argv)
     env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
-    missing = [path for path in args.models if not os.path.isfile(path)]
-    if missing:
-        exit_with_error(f"no model file {missing[0]!r}")
+    check_model_files(args.models)
     set_num_threads(args.num_threads)
     rows = []
     for path in args.models:
@@ -167,11 +157,7 @@ def main(argv: list[str] | None = None) -> None:
             ]
         )
     header = ["model", "steps to capture", "edge density", "seer out-edges", "other out-edges", "told", "density by quarter"]
-    table = markdown_table(header, rows)
-    print(table)
-    if args.output:
-        with open(args.output, "w") as file:
-            file.write(table + "\n")
+    print_table(markdown_table(header, rows), args.output)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ observation alone pins down what the teacher does, against what a trained model 
 from __future__ import annotations
 
 import argparse
-import os
 from typing import Any
 
 import numpy as np
@@ -28,12 +27,14 @@ from bepal_envs import get_spec, make_vec_env
 from bepal_zoo.cli import command_name
 from bepal_zoo.cli_args import (
     add_env_packages_argument,
-    env_id_type,
+    add_model_files_arguments,
+    check_model_files,
     exit_with_error,
     non_negative_int,
     parse_command_line,
     parse_key_values,
     positive_int,
+    print_table,
     run_command,
 )
 from bepal_zoo.common.evaluation import EpisodeQuota, evaluate_team_policy, play_team_policy
@@ -124,19 +125,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV", help="an env id with a teacher")
-    parser.add_argument("--models", nargs="*", default=[], help="model zip files (e.g. a run's checkpoints)")
-    parser.add_argument(
-        "--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="env settings the models were trained with"
-    )
-    parser.add_argument("--episodes", type=positive_int, default=64, help="episodes played per model and way of acting")
-    parser.add_argument("--games", type=positive_int, default=32, help="games played at once")
+    add_model_files_arguments(parser, "an env id with a teacher", episodes=64, games=32, models_required=False)
     parser.add_argument("--agreement-steps", type=positive_int, default=500, help="steps per game for the agreement")
     parser.add_argument("--memoryless-bound", action="store_true", help="also fit the memoryless imitator (about a minute)")
     parser.add_argument("--bound-hidden", type=non_negative_int, default=256, help="its two layers' width (0: linear)")
-    parser.add_argument("--seed", type=int, default=10_000, help="seed of the games and the sampled actions")
-    parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads")
-    parser.add_argument("-o", "--output", help="also write the table to this markdown file")
     add_env_packages_argument(parser)
     return parser
 
@@ -146,9 +138,7 @@ def main(argv: list[str] | None = None) -> None:
     env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
     if not get_spec(args.env).game.has_teacher:
         exit_with_error(f"--env {args.env} has no teacher (Robotic Warehouse and Football ids have one)")
-    missing = [path for path in args.models if not os.path.isfile(path)]
-    if missing:
-        exit_with_error(f"no model file {missing[0]!r}")
+    check_model_files(args.models)
     set_num_threads(args.num_threads)
     metric, _ = get_spec(args.env).game.score
 
@@ -195,11 +185,7 @@ def main(argv: list[str] | None = None) -> None:
         "of the teacher's",
         "agreement with the teacher",
     ]
-    table = markdown_table(header, rows)
-    print(table)
-    if args.output:
-        with open(args.output, "w") as file:
-            file.write(table + "\n")
+    print_table(markdown_table(header, rows), args.output)
 
 
 if __name__ == "__main__":
