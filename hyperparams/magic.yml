@@ -72,12 +72,17 @@ tj-medium:
 tj-hard:
   <<: *tj
   curriculum: null
+  # entropy 0.03: at 0.01 every car learns to GAS always within 250k env-steps (entropy 0.06 nats, success at the
+  # always-GAS level 0.067 to 1.8M); at 0.03 the cars keep braking now and then and learn when to, at 0.05 they
+  # brake at random (docs/results/tj-zoo/)
+  ent_coef: 0.03
   n_timesteps: 10000000
   n_steps: 80
 
 tj-hard-add0.1:
   <<: *tj
   curriculum: null
+  ent_coef: 0.03
   n_timesteps: 10000000
   n_steps: 80
 
