@@ -17,7 +17,13 @@ n_steps: 40
 n_timesteps: 2000000
 num_threads: 1
 policy_kwargs:
-  hidden_size: 64
-seed: 3
+  comm_kwargs:
+    encoder_heads: 8
+    encoder_size: 32
+    gat_bias: true
+    second_graph: true
+    self_loops: false
+  hidden_size: 128
+seed: 1
 vector_coef: 1.0
 vf_coef: 0.01
