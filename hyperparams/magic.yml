@@ -103,7 +103,10 @@ rware:
   max_grad_norm: 0.5
   bptt_len: 10
   num_threads: 1
-  policy_kwargs: {hidden_size: 64}
+  # the graph form that learns Predator-Prey in the zoo (docs/results/graph-pp/): the MAGIC authors' PP form
+  policy_kwargs:
+    hidden_size: 128
+    comm_kwargs: {encoder_heads: 8, encoder_size: 32, second_graph: true, self_loops: false, gat_bias: true}
   # DAgger warm-up (docs/results/rware-warmup/): the teacher acts in half of the steps, its action is imitated on
   # every step (the policy's own too), and the teacher's steps stay out of the policy gradient
   teacher_prob: 0.5
@@ -133,7 +136,14 @@ grf-3v1:
   max_grad_norm: 0.5
   bptt_len: 10
   num_threads: 1
-  policy_kwargs: {hidden_size: 64}
+  # the MAGIC authors' GRF form (their train_grf.sh): one learned graph for both rounds, decided by schedulers
+  # on a GAT encoding (8 heads of 32), self-edges left to the schedulers, attention rounds of 1 head of 128 with
+  # biases, hidden 128; their message encoder and decoder layers are not part of the zoo's MAGIC
+  policy_kwargs:
+    hidden_size: 128
+    comm_kwargs:
+      {encoder_heads: 8, encoder_size: 32, second_graph: false, self_loops: false, gat_bias: true, gat_heads: 1,
+       gat_hidden: 128, gat_heads_out: 1}
   teacher_prob: 1.0
   teacher_steps: 150000
   imitation_coef: 0.5
