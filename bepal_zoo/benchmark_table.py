@@ -179,10 +179,9 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         f"(seed {args.seed:,}), sampled actions unless marked greedy. Over seeds: IQM and mean with 95 %",
         "stratified-bootstrap intervals (rliable). With 3 seeds the IQM is the mean, and the intervals cover",
         "less than their nominal 95 % (a 3-seed mean's about 75 %, a difference of two about 80 %, in simulation);",
-        "with one seed they are undefined (-). The paper column is the paper's value at its own budget (20.8M",
-        "env-steps on Predator-Prey).",
-        "Predator-Prey: steps to capture, lower is better (40 = never; 80 on pp-large). Rebuild with",
-        "`python -m bepal_zoo.benchmark_table " + " ".join(_argv_for_page(args)) + "`.",
+        "with one seed they are undefined (-). The paper column is the paper's value at its own budget.",
+        *metric_notes(cells),
+        "Rebuild with `python -m bepal_zoo.benchmark_table " + " ".join(_argv_for_page(args)) + "`.",
         "",
         "## Runs",
         "",
@@ -231,6 +230,30 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
             "",
         ]
     return "\n".join(lines)
+
+
+#: what each game's score means on the page, and the paper's budget for it (the authors' epoch accounting)
+METRIC_NOTES = {
+    "PredatorPrey": "Predator-Prey: steps to capture, lower is better (40 = never; 80 on pp-large); the paper trained "
+    "20.8M env-steps.",
+    "TrafficJunction": "Traffic Junction: success, the share of episodes without a collision, higher is better; the "
+    "paper trained about 179M env-steps (2,000 epochs of 16 processes).",
+    "RoboticWarehouse": "Robotic Warehouse: shelves delivered per agent and episode, higher is better; the paper "
+    "trained about 40M env-steps, the first 30M with its teacher.",
+    "Football": "Football (academy 3 vs 1): success, the share of episodes with a goal, higher is better.",
+}
+
+
+def metric_notes(cells: list[Cell]) -> list[str]:
+    """A line per game on the page, in the order of its rows."""
+    games = dict.fromkeys(get_spec(c.env).game.__name__ for c in cells)
+    return [METRIC_NOTES.get(game, f"{game}: {_metric_sentence(game, cells)}") for game in games]
+
+
+def _metric_sentence(game: str, cells: list[Cell]) -> str:
+    env = next(c.env for c in cells if get_spec(c.env).game.__name__ == game)
+    metric, higher = get_spec(env).game.score
+    return f"{metric.replace('_', ' ')}, {'higher' if higher else 'lower'} is better."
 
 
 def plot_training_curves(cells: list[Cell], path: str, reps: int) -> None:

@@ -3,6 +3,8 @@
 # curves still rise extended towards the YAML's 10M by raising n_timesteps here (a finished run continues from
 # its last checkpoint). The costliest column; the networks run on the cars in the system only
 # (docs/results/tj-sparse-speed/: 2.09x the PPO training speed of every car slot on tj-hard).
+# Then the cheap extras: bepal and tarmac on tj-easy and tj-medium at the YAML's budgets (1M and 2M; 12 runs,
+# a few hours on 2 cores).
 # python -m bepal_zoo.campaign campaigns/tj.yml --jobs 2
 name: tj-zoo
 log_folder: ~/bepal-runs/tj-zoo
@@ -23,3 +25,7 @@ runs:
   - {algo: bepal, env: tj-hard-add0.1}
   - {algo: magic, env: tj-hard-add0.1}
   - {algo: bepal_graph, env: tj-hard-add0.1}
+  - {algo: tarmac, env: tj-easy, n_timesteps: 1000000, eval_freq: 50000}
+  - {algo: bepal, env: tj-easy, n_timesteps: 1000000, eval_freq: 50000}
+  - {algo: tarmac, env: tj-medium, n_timesteps: 2000000, eval_freq: 100000}
+  - {algo: bepal, env: tj-medium, n_timesteps: 2000000, eval_freq: 100000}

@@ -106,6 +106,24 @@ def test_the_page_scores_finished_runs_afresh_and_reuses_its_evaluations(runs, t
     assert page.read_text() == text  # the same page from the stored episodes
 
 
+def test_traffic_junction_rows_join_the_page_with_their_metric_and_paper_values(runs, tmp_path):
+    tj = tmp_path / "tj"
+    for seed in (1, 2):
+        argv = "--algo tarmac --env tj-hard -n 640 --eval-freq 640 --eval-episodes 2 --verbose 0 --num-threads 1"
+        argv += f" --hyperparams n_envs:8 batch_size:4 --seed {seed} --run-folder {tj / 'tarmac' / f'tj-hard_{seed}'}"
+        train(argv.split())
+    page = tmp_path / "benchmark.md"
+    argv = ["-f", str(runs), str(tj), "-o", str(page), "--n-episodes", "8", "--reps", "200"]
+    assert benchmark_table.main(argv) == 0
+    text = page.read_text()
+    assert "| tarmac | zoo | tj-hard | 0.64k | 2 | success |" in text and text.count("| 0.662 |") == 1  # the paper's TarMAC
+    assert "Predator-Prey: steps to capture, lower is better" in text
+    assert "Traffic Junction: success, the share of episodes without a collision, higher is better" in text
+    with open(tmp_path / "scores.csv") as file:
+        tj_scores = [float(r["stochastic"]) for r in csv.DictReader(file) if r["env"] == "tj-hard"]
+    assert len(tj_scores) == 2 and all(0.0 <= score <= 1.0 for score in tj_scores)
+
+
 @pytest.mark.parametrize(
     "env, scores, median_seed",
     [
