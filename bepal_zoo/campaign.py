@@ -60,7 +60,7 @@ def job_progress(job: Job) -> dict[str, Any]:
     score = float(np.mean(history[metric][-1])) if history.get(metric) else None
     latest = run_folder.latest_checkpoint(job.folder)
     steps = int(status.get("timesteps", latest[0] if latest else 0))
-    target = int(status.get("n_timesteps") or job.n_timesteps or 0)
+    target = int(status.get("n_timesteps") or job.planned_timesteps())
     finished = status.get("finished") is True and steps >= (job.n_timesteps or 0)
     trainer = None if finished else trainer_elsewhere(job)
     if not finished and steps and trainer is None:  # stopped: a resume starts from its checkpoint

@@ -99,6 +99,16 @@ class Job:
     def name(self) -> str:
         return f"{self.label}/{self.env}_{self.seed}"
 
+    def planned_timesteps(self) -> int:
+        """The run's budget: the plan's ``n_timesteps``, else its hyperparams' or the YAML's."""
+        if self.n_timesteps:
+            return self.n_timesteps
+        if "n_timesteps" in self.hyperparams:
+            return int(self.hyperparams["n_timesteps"])
+        from bepal_zoo.presets import read_hyperparams  # torch and the algorithms: only where the YAML decides
+
+        return int(read_hyperparams(self.algo, self.env, protocol=self.protocol).get("n_timesteps") or 0)
+
     def command(self) -> list[str]:
         argv = [sys.executable, "-m", "bepal_zoo.train", "--algo", self.algo, "--env", self.env]
         argv += ["--seed", str(self.seed), "--run-folder", self.folder, "--verbose", "0"]

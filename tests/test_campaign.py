@@ -229,6 +229,16 @@ def test_a_campaign_of_some_runs_keeps_every_run_in_its_status_table(tmp_path):
     assert "| bepal-x/pp_1 | finished |" in table and "| tarmac/pp_1 | waiting | 0 |" in table
 
 
+def test_a_run_without_a_budget_in_the_plan_shows_its_yamls_in_the_status_table(tmp_path):
+    from bepal_zoo.presets import read_hyperparams
+
+    runs = [{"algo": "bepal", "env": "pp-moving"}, {"algo": "tarmac", "env": "pp", "hyperparams": {"n_timesteps": 1234}}]
+    plan = campaign.read_plan(write_plan(tmp_path, runs, n_timesteps=None))
+    table = campaign.status_table(plan, {})
+    assert f"| bepal/pp-moving_1 | waiting | 0 | {read_hyperparams('bepal', 'pp-moving')['n_timesteps']:,} |" in table
+    assert "| tarmac/pp_1 | waiting | 0 | 1,234 |" in table
+
+
 def test_a_run_whose_lock_another_process_holds_is_left_to_it_never_failed(tmp_path, capsys):
     """The lock is what tells, on any node: ``--status`` shows the run as running, a driver skips it, and a
     train command that finds it taken exits with LOCKED_EXIT, which a driver reports as trained elsewhere."""
