@@ -57,9 +57,9 @@ tj-easy: &tj
   bptt_len: 10
   num_threads: 1
   # always talk, as IC3Net/MAGIC (and the authors' BEPAL code, master branch) fix the gate in TJ; a learned gate lost 1 seed of 3
-  # MAGIC on Traffic Junction as its authors train it (train_tj_hard.sh): both rounds on the complete graph of
-  # the cars in play, with self-loops
-  policy_kwargs: {hidden_size: 128, gate: false, comm_kwargs: {graph: complete}}
+  # MAGIC on Traffic Junction as its authors train it (train_tj_hard.sh): both rounds (4 heads of 32, then 1) on
+  # the complete graph of the cars in play, with self-loops and the rounds' biases (their GraphAttention's default)
+  policy_kwargs: {hidden_size: 128, gate: false, comm_kwargs: {graph: complete, gat_bias: true}}
   # IC3Net's curriculum: add_rate from 0.1 to 0.3 over the first half (evaluation always at 0.3)
   curriculum: {add_rate: [0.1, 0.3, 0.5]}
 
