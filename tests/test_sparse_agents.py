@@ -31,6 +31,11 @@ POLICIES = {
     "commnet": {"comm": "commnet"},
     "magic": {"comm": "magic", "comm_kwargs": {"gat_hidden": 8, "gat_heads": 2}},
     "magic-complete-graph": {"comm": "magic", "comm_kwargs": {"gat_hidden": 8, "gat_heads": 2, "graph": "complete"}},
+    # the Traffic Junction presets' form: the rounds' biases must not reach the cars out of play
+    "magic-complete-graph-biases": {
+        "comm": "magic",
+        "comm_kwargs": {"gat_hidden": 8, "gat_heads": 2, "graph": "complete", "gat_bias": True},
+    },
     "magic-messages-into-lstm": {
         "comm": "magic",
         "comm_kwargs": {"gat_hidden": 8, "gat_heads": 2},
@@ -48,9 +53,14 @@ def sparse_by_default():
 def make_policy(kwargs: dict) -> CommActorCriticPolicy:
     th.manual_seed(0)
     space = spaces.Box(-1, 1, (N, OBS))
-    return CommActorCriticPolicy(
+    policy = CommActorCriticPolicy(
         space, spaces.MultiDiscrete([ACTIONS] * N), lambda _: 1e-3, hidden_size=H, vector_decoder=VECTOR, **kwargs
     )
+    with th.no_grad():  # biases that start at zero (MAGIC's rounds) made non-zero, so a bias reaching a car out of play shows
+        for name, param in policy.named_parameters():
+            if name.endswith("bias") and not param.any():
+                param.normal_()
+    return policy
 
 
 def traffic(continuing: bool = False) -> tuple[th.Tensor, th.Tensor]:
