@@ -79,6 +79,14 @@ def job_progress(job: Job) -> dict[str, Any]:
     }
 
 
+def unfinished_in_training_order(jobs: list[Job]) -> list[Job]:
+    """The unfinished runs of ``jobs``, those already started first (each in plan order): a campaign continued
+    after a stop finishes what it began before it spends cores on fresh runs, so its results come in whole."""
+    progress = {job.name: job_progress(job) for job in jobs}
+    unfinished = [job for job in jobs if not progress[job.name]["finished"]]
+    return sorted(unfinished, key=lambda job: progress[job.name]["steps"] == 0)
+
+
 def trainer_elsewhere(job: Job) -> int | None:
     """The pid that ``job``'s status names where a process trains this run folder now (another campaign, a
     campaign's Ray task on another node, or a train command typed by hand), else None: ``--status`` shows the
@@ -189,7 +197,7 @@ def run_campaign(
     jobs = plan.jobs if only is None else only
     restore(dataclasses.replace(plan, jobs=jobs))
     states: dict[str, str] = {}
-    pending = [job for job in jobs if not job_progress(job)["finished"]]
+    pending = unfinished_in_training_order(jobs)
     print(
         f"Campaign {plan.name}: {len(jobs) - len(pending)} of {len(jobs)} runs finished, "
         f"{len(pending)} to train, {n_jobs} at a time, in {plan.log_folder}",

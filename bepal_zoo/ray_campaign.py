@@ -29,9 +29,16 @@ import uuid
 from types import ModuleType
 from typing import Any
 
-from bepal_zoo.campaign import TABLE_EVERY_S, _die_with_parent, job_progress, report_end, restore, trainer_elsewhere
+from bepal_zoo.campaign import (
+    TABLE_EVERY_S,
+    _die_with_parent,
+    report_end,
+    restore,
+    trainer_elsewhere,
+    unfinished_in_training_order,
+    write_status_table,
+)
 from bepal_zoo.campaign_plan import Job, Plan
-from bepal_zoo.campaign import write_status_table
 from bepal_zoo.common import run_folder
 from bepal_zoo.common.extras import require
 
@@ -182,7 +189,7 @@ def run_campaign_on_ray(
         check_shared_folder(ray, plan.log_folder)
         jobs = plan.jobs if only is None else only
         restore(dataclasses.replace(plan, jobs=jobs))
-        pending = [job for job in jobs if not job_progress(job)["finished"]]
+        pending = unfinished_in_training_order(jobs)
         cpus = int(ray.cluster_resources().get("CPU", 0))
         print(
             f"Campaign {plan.name}: {len(jobs) - len(pending)} of {len(jobs)} runs finished, {len(pending)} to train "
