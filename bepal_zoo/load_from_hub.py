@@ -15,10 +15,9 @@ import argparse
 import os
 import shlex
 import shutil
-import sys
 
 from bepal_envs import list_envs
-from bepal_zoo.cli_args import env_id_type, exit_with_error, run_command
+from bepal_zoo.cli_args import add_env_packages_argument, env_id_type, exit_with_error, parse_command_line, run_command
 from bepal_zoo.runs import DEFAULT_FOLDER
 from bepal_zoo.common.extras import MissingExtra
 
@@ -55,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--cache-dir", default=None, help="Hugging Face cache (default HF_HUB_CACHE)")
     parser.add_argument("--local-files-only", action="store_true", help="use the cached copy, no network")
     parser.add_argument("--token", default=None, help="Hub token for private repos (default: hf auth login's, or HF_TOKEN)")
+    add_env_packages_argument(parser)
     return parser
 
 
@@ -127,7 +127,7 @@ def run_folder(folder: str, algo: str, env: str, exp_id: int, force: bool) -> st
 
 def load_from_hub(argv: list[str] | None = None) -> str:
     """Run ``python -m bepal_zoo.load_from_hub`` with ``argv``; returns the run folder."""
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    args = parse_command_line(build_parser, argv)
     repo = repo_id(args.organization, args.algo, args.env, args.repo_name)
     print(f"Downloading {repo}")
     snapshot = download(repo, args)

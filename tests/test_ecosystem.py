@@ -1,6 +1,7 @@
 """rl-baselines3-zoo habits: its flags, a console command, extra env packages, a wheel that trains outside a checkout."""
 
 import csv
+import importlib
 import os
 import shutil
 import subprocess
@@ -73,6 +74,17 @@ def test_env_packages_register_an_env_id_for_the_commands(tmp_path, monkeypatch,
         train([*argv, "--env-packages", "no_such_module"])
     assert exit_.value.code == 2  # as argparse's own errors
     assert "error: --env-packages no_such_module: No module named 'no_such_module'" in capsys.readouterr().err
+
+
+def test_every_command_that_takes_an_env_id_takes_env_packages():
+    """An env id of one's own must be usable wherever an id is: each command's ``--env`` comes with ``--env-packages``."""
+    lacking = []
+    for command, (module, _) in cli.COMMANDS.items():
+        build_parser = getattr(importlib.import_module(module), "build_parser", None)
+        options = {option for action in build_parser()._actions for option in action.option_strings} if build_parser else set()
+        if "--env" in options and "--env-packages" not in options:
+            lacking.append(command)
+    assert not lacking
 
 
 def test_a_model_of_an_env_of_ones_own_is_played_back_with_the_same_env_packages(tmp_path):

@@ -1,4 +1,5 @@
 import os
+import zipfile
 
 import numpy as np
 import pytest
@@ -18,6 +19,14 @@ SHIPPED = sorted(
 
 def test_every_predator_prey_id_has_a_shipped_agent():
     assert {env for _, env in SHIPPED} >= {"pp", "pp-obstacles", "pp-moving", "pp-large"}
+
+
+@pytest.mark.parametrize(("algo", "env_id"), SHIPPED)
+def test_shipped_agent_carries_no_optimizer_state(algo, env_id):
+    """The zoo's README promises it (and it is two thirds of a model file): ``--ship`` compacts every model."""
+    with zipfile.ZipFile(os.path.join(ZOO, algo, f"{env_id}_1", f"{env_id}.zip")) as model:
+        assert "policy.optimizer.pth" not in model.namelist()
+        assert "policy.pth" in model.namelist()
 
 
 def reference_scores(env_id: str, n_episodes: int) -> np.ndarray:

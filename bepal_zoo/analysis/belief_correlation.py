@@ -19,14 +19,13 @@ from __future__ import annotations
 import argparse
 import csv
 import os
-import sys
 from typing import Any
 
 import numpy as np
 
 from bepal_envs import get_spec
 from bepal_zoo.analysis.decoding import load_run, play_and_decode
-from bepal_zoo.cli_args import add_run_arguments, positive_int, run_command
+from bepal_zoo.cli_args import add_env_packages_argument, add_run_arguments, parse_command_line, positive_int, run_command
 from bepal_zoo.cli import command_name
 from bepal_zoo.common.extras import pyplot
 
@@ -39,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--n-episodes", type=int, default=200, help="episodes (points of the scatter plot)")
     parser.add_argument("--n-envs", type=positive_int, default=50, help="games played at once")
     parser.add_argument("-o", "--output", default="belief_correlation.png", help="scatter plot (PNG); the CSV gets its stem")
+    add_env_packages_argument(parser)
     return parser
 
 
@@ -102,7 +102,7 @@ def belief_correlation(argv: list[str] | None = None) -> dict[str, Any]:
     :return: ``{"errors": (n,), "scores": (n,), "metric": name, "higher_is_better": bool, "pearson": r,
         "spearman": rho}``, per episode in the order the episodes finished
     """
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    args = parse_command_line(build_parser, argv)
     if args.n_episodes < 2:
         raise ValueError(f"--n-episodes must be >= 2 (a correlation needs two points), got {args.n_episodes}")
     metric, higher_is_better = get_spec(args.env).game.score

@@ -16,14 +16,14 @@ from __future__ import annotations
 
 import argparse
 
-from bepal_zoo.cli_args import env_id_type, run_command
+from bepal_zoo.cli_args import add_env_packages_argument, env_id_type, parse_command_line, run_command
 from bepal_zoo.runs import run_folders
 from bepal_zoo.cli import command_name
 from bepal_zoo.plots.logged_curves import read_curve, running_mean
 from bepal_zoo.plots.panels import plot_panels
 
 
-def main(argv: list[str] | None = None) -> None:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -43,8 +43,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("-o", "--output", default="learning_curve.png")
     parser.add_argument("--mark", nargs=2, action="append", metavar=("STEPS", "LABEL"), default=[], help="a vertical line")
     parser.add_argument("--level", nargs=2, action="append", metavar=("VALUE", "LABEL"), default=[], help="a horizontal line")
-    args = parser.parse_args(argv)
-    plot_runs(args)
+    add_env_packages_argument(parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    plot_runs(parse_command_line(build_parser, argv))
 
 
 def plot_runs(args: argparse.Namespace) -> None:

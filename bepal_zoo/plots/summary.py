@@ -14,7 +14,7 @@ import yaml
 
 from bepal_envs import get_spec
 from bepal_zoo.plots.logged_curves import read_curve
-from bepal_zoo.cli_args import env_id_type, exit_with_error, run_command
+from bepal_zoo.cli_args import add_env_packages_argument, env_id_type, exit_with_error, parse_command_line, run_command
 from bepal_zoo.runs import run_folders
 from bepal_zoo.cli import command_name
 
@@ -61,7 +61,7 @@ def summary_rows(log_folder: str, algos: list[str], env_id: str, key: str, lower
     return rows
 
 
-def main(argv: list[str] | None = None) -> None:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=command_name(), description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -70,7 +70,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV")
     parser.add_argument("--key", default=None, help="an env metric or r (default: the env's score metric)")
     parser.add_argument("--lower-is-better", action="store_true", help="default: from the env's score")
-    args = parser.parse_args(argv)
+    add_env_packages_argument(parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_command_line(build_parser, argv)
     metric, higher_is_better = get_spec(args.env).game.score
     key = args.key or metric
     lower_is_better = args.lower_is_better or (key == metric and not higher_is_better)
