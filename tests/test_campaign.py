@@ -1,5 +1,6 @@
 """Campaigns: a plan's runs trained in parallel, killed with ``kill -9`` and continued, packed and restored."""
 
+import glob
 import os
 import shlex
 import signal
@@ -15,6 +16,7 @@ from bepal_zoo import campaign
 from bepal_zoo.common import run_folder
 from bepal_zoo.cli_args import parse_key_values
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY = {"n_envs": 8, "batch_size": 4}
 
 
@@ -313,3 +315,12 @@ def test_a_continued_campaign_trains_the_runs_it_started_before_fresh_ones(tmp_p
     run_folder.write_status(tarmac_1.folder, timesteps=3200, n_timesteps=3200, fps=10.0, pid=None, finished=True)
     order = [job.name for job in campaign.unfinished_in_training_order(plan.jobs)]
     assert order == [tarmac_3.name, bepal_1.name, tarmac_2.name]
+
+
+@pytest.mark.parametrize("path", sorted(glob.glob(os.path.join(ROOT, "campaigns", "*.yml"))), ids=os.path.basename)
+def test_every_shipped_plan_reads_and_its_runs_pack_apart(path):
+    """A plan that fails to read is found here, not hours into a session; two runs of one plan in one folder
+    would overwrite each other."""
+    plan = campaign.read_plan(path)
+    folders = [job.folder for job in plan.jobs]
+    assert plan.jobs and len(set(folders)) == len(folders)
