@@ -19,9 +19,9 @@ A plan (YAML) names the campaign, its run folder root and the runs::
       - {algo: bepal, env: pp, hyperparams: {aux_coef: 2.0}, label: bepal-aux2}
 
 Every (run, seed) trains with ``python -m bepal_zoo.train --run-folder <log_folder>/<label>/<env>_<seed>``
-(label: the algo unless given), one thread each, up to ``--jobs`` at a time, in plan order. Called again, the
-campaign skips finished runs, continues the others from their latest checkpoint (one continuous
-``evaluations.npz``), and refuses a run whose settings or learning code changed, naming the difference.
+(label: the algo unless given), one thread each, up to ``--jobs`` at a time, started runs first, then seed by
+seed. Called again, the campaign skips finished runs, continues the others from their latest checkpoint (one
+continuous ``evaluations.npz``), and refuses a run whose settings or learning code changed, naming the difference.
 Training processes die with the campaign (``kill -9`` included) and lose only the steps since their last
 checkpoint. Progress (steps, env-steps/s, latest score, ETA) is printed every ``--report-every`` seconds and
 written to ``<log_folder>/status.md``.
@@ -80,11 +80,13 @@ def job_progress(job: Job) -> dict[str, Any]:
 
 
 def unfinished_in_training_order(jobs: list[Job]) -> list[Job]:
-    """The unfinished runs of ``jobs``, those already started first (each in plan order): a campaign continued
-    after a stop finishes what it began before it spends cores on fresh runs, so its results come in whole."""
+    """The unfinished runs of ``jobs`` in the order a campaign trains them: those already started first (a
+    campaign continued after a stop finishes what it began before it spends cores on fresh runs), then the fresh
+    ones; each part seed by seed, in plan order within a seed (every cell gets its first seed before any gets
+    its second, so a setting that fails on one algorithm shows before its other seeds are spent)."""
     progress = {job.name: job_progress(job) for job in jobs}
     unfinished = [job for job in jobs if not progress[job.name]["finished"]]
-    return sorted(unfinished, key=lambda job: progress[job.name]["steps"] == 0)
+    return sorted(unfinished, key=lambda job: (progress[job.name]["steps"] == 0, job.seed))
 
 
 def trainer_elsewhere(job: Job) -> int | None:

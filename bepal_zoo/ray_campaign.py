@@ -181,9 +181,9 @@ def run_campaign_on_ray(
     local_cpus: int | None = None,
 ) -> dict[str, str]:
     """Train every unfinished run of ``plan`` (of ``only``, where given) as Ray tasks on the cluster at
-    ``address``, all submitted at once in plan order (Ray starts them as CPUs free up); returns each run's
-    final state, as :func:`bepal_zoo.campaign.run_campaign` does. ``local_cpus``: the CPUs of a ``local``
-    cluster."""
+    ``address``, all submitted at once in the local order (started runs first, then seed by seed; Ray starts
+    them as CPUs free up); returns each run's final state, as :func:`bepal_zoo.campaign.run_campaign` does.
+    ``local_cpus``: the CPUs of a ``local`` cluster."""
     ray = connect(address, local_cpus)
     try:
         check_shared_folder(ray, plan.log_folder)

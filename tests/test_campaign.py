@@ -302,19 +302,20 @@ def test_a_stopped_campaign_checkpoints_its_runs_and_says_so(tmp_path):
     assert run_folder.read_status(job.folder)["finished"] is False and run_folder.latest_checkpoint(job.folder)
 
 
-def test_a_continued_campaign_trains_the_runs_it_started_before_fresh_ones(tmp_path):
-    """After a stop the runs with a checkpoint go first (each part in plan order); finished runs not at all."""
-    runs = [{"algo": "tarmac", "env": "pp", "seeds": [1, 2, 3]}, {"algo": "bepal", "env": "pp", "seeds": [1]}]
+def test_a_continued_campaign_trains_the_runs_it_started_before_fresh_ones_then_seed_by_seed(tmp_path):
+    """After a stop the runs with a checkpoint go first, then the fresh ones; each part seed by seed, in plan
+    order within a seed; finished runs not at all."""
+    runs = [{"algo": "tarmac", "env": "pp", "seeds": [1, 2, 3]}, {"algo": "bepal", "env": "pp", "seeds": [1, 2]}]
     plan = campaign.read_plan(write_plan(tmp_path, runs, n_timesteps=3200))
-    tarmac_1, tarmac_2, tarmac_3, bepal_1 = plan.jobs
-    for job in (tarmac_3, bepal_1):  # stopped part-way
+    tarmac_1, tarmac_2, tarmac_3, bepal_1, bepal_2 = plan.jobs
+    for job in (tarmac_3, bepal_2):  # stopped part-way
         os.makedirs(job.folder)
         open(os.path.join(job.folder, "rl_model_960_steps.zip"), "wb").close()
         run_folder.write_status(job.folder, timesteps=960, n_timesteps=3200, fps=10.0, pid=None, finished=False)
     os.makedirs(tarmac_1.folder)
     run_folder.write_status(tarmac_1.folder, timesteps=3200, n_timesteps=3200, fps=10.0, pid=None, finished=True)
     order = [job.name for job in campaign.unfinished_in_training_order(plan.jobs)]
-    assert order == [tarmac_3.name, bepal_1.name, tarmac_2.name]
+    assert order == [bepal_2.name, tarmac_3.name, bepal_1.name, tarmac_2.name]
 
 
 @pytest.mark.parametrize("path", sorted(glob.glob(os.path.join(ROOT, "campaigns", "*.yml"))), ids=os.path.basename)
