@@ -150,7 +150,8 @@ def test_a_plan_on_two_ray_nodes_survives_losing_a_node_and_the_driver(tmp_path,
         lost_at = run_folder.latest_checkpoint(lost.folder)[0]
         # (and far from its end, so that it is still training when the driver is killed just after)
         moved_on = lambda: lost_at < run_folder.latest_checkpoint(lost.folder)[0] <= 3840 and trainer(lost)  # noqa: E731
-        wait_for(lambda: moved_on() or driver.poll() is not None)
+        # Ray reschedules a lost node's task after its health checks time out: slow on a loaded machine
+        wait_for(lambda: moved_on() or driver.poll() is not None, timeout=300)
         assert driver.poll() is None, "the driver ended before it was killed"
         pids = [pid for job in plan.jobs if (pid := trainer(job))]
         assert pids
