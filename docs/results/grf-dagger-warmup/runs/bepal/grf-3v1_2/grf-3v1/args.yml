@@ -1,0 +1,46 @@
+algo: bepal
+conf_file: null
+deterministic_eval: false
+device: null
+env: grf-3v1
+env_kwargs: {}
+env_packages: []
+eval_env_kwargs: {}
+eval_episodes: 48
+eval_freq: 25000
+hyperparams:
+  batch_size: 8
+  env_kwargs:
+    n_workers: 1
+  imitate_own_steps: true
+  imitation_coef: 5.0
+  n_envs: 16
+  teacher_policy_gradient: false
+  teacher_prob: 0.5
+  teacher_steps: 150000
+log_folder: logs
+log_interval: -1
+max_total_trials: null
+n_envs: 0
+n_eval_envs: null
+n_evaluations: 10
+n_jobs: 1
+n_startup_trials: 5
+n_timesteps: 300000
+n_trials: 50
+num_threads: 1
+optimize_hyperparameters: false
+progress: false
+protocol: zoo
+pruner: median
+run_folder: /root/bepal-runs/grf-dagger-probe/bepal/grf-3v1_2
+sampler: tpe
+save_freq: 25000
+search_space: all
+seed: 2
+storage: null
+study_name: null
+tensorboard_log: ''
+trained_agent: ''
+trial_id: null
+verbose: 0
