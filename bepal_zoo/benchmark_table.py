@@ -23,8 +23,9 @@ permutation test's p of the two means, on which the verdict rests (``--alpha``, 
 comparison), ``table1.md`` / ``table1.csv`` (the paper's layout, its values beside ours; when a run holds a
 Table 1 algorithm under its own name), ``curves.png`` (Figure 2 style: per env, the IQM over seeds of every
 evaluation with a bootstrap band; runs of another protocol in ``curves_<protocol>.png``) and, with
-``--transfer-from ENV``, ``table3.md`` / ``.csv`` (that env's models played on ``--transfer-to``).
-"""
+``--transfer-from ENV``, ``table3.md`` / ``.csv`` (that env's models played on ``--transfer-to``), and, where
+runs log a belief loss, ``table2.md`` / ``.csv`` (the paper's Table 2: belief loss against the score over
+training, ``bepal_zoo.analysis.training_correlation``)."""
 
 from __future__ import annotations
 
@@ -38,6 +39,7 @@ from bepal_zoo.analysis.page_tables import improvement_table, runs_table, table1
 from bepal_zoo.analysis.paper_values import PAPER_TABLE1
 from bepal_zoo.analysis.scoring import SCORES_COLUMNS, Cell, improvement_records, improvements, score_cells
 from bepal_zoo.analysis.statistics import require_rliable
+from bepal_zoo.analysis.training_correlation import CSV_HEADER as TABLE2_HEADER, correlations, table2
 from bepal_zoo.cli import command_name
 from bepal_zoo.cli_args import add_env_packages_argument, command_status, label_pair, parse_command_line, run_command
 from bepal_zoo.common.extras import pyplot
@@ -63,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--transfer-to", nargs="+", default=["pp", "pp-obstacles", "pp-moving", "pp-large"])
     parser.add_argument("-o", "--output", default="benchmark.md", help="the Markdown page")
     parser.add_argument(
-        "--out-dir", default=None, help="scores.csv, improvements.csv, table1.*, table3.*, curves.png (default: next to -o)"
+        "--out-dir", default=None, help="scores.csv, improvements.csv, table1/2/3.*, curves.png (default: next to -o)"
     )
     parser.add_argument("--num-threads", type=int, default=1, help="torch and BLAS threads")
     parser.add_argument("--ship", default=None, metavar="ZOO", help="copy each median seed into ZOO (bepal-trained-agents)")
@@ -210,6 +212,21 @@ def build_page(runs: list[Run], args: argparse.Namespace, out_dir: str) -> str:
         lines += ["## Table 1 layout", "", "Ours: IQM [95 % CI] over seeds; in brackets, the paper's value.", "", *t1_md, ""]
     for protocol, name in figures.items():
         lines += [f"![curves, {protocol} protocol]({rel}/{name})", ""]
+    belief_runs = correlations([(r.folder, c.label, c.env) for c in cells for r in c.runs])
+    if belief_runs:
+        t2_md, t2_rows = table2(belief_runs)
+        write_table(out_dir, "table2", t2_md, TABLE2_HEADER, t2_rows)
+        lines += [
+            "## Belief error against performance over training (Table 2 layout)",
+            "",
+            "Per run, over its logged PPO updates after any teacher warm-up: the belief decoder's training loss",
+            "against the score of the latest training episodes, Pearson and Spearman; over seeds, the mean",
+            "[min, max]. Negative where higher scores are better, positive for steps to capture, where a lower",
+            "error goes with better play (`python -m bepal_zoo.analysis.training_correlation`).",
+            "",
+            *t2_md,
+            "",
+        ]
     if args.ship:
         os.makedirs(args.ship, exist_ok=True)
         shipped = ship(cells, args.ship, args.min_seeds)

@@ -19,6 +19,10 @@ COMMANDS = {
     "transfer": ("bepal_zoo.analysis.transfer", "play agents on other envs (Table 3)"),
     "beliefs": ("bepal_zoo.analysis.beliefs", "draw an agent's decoded beliefs over an episode"),
     "belief-correlation": ("bepal_zoo.analysis.belief_correlation", "belief accuracy against performance, episode by episode"),
+    "training-correlation": (
+        "bepal_zoo.analysis.training_correlation",
+        "belief loss against performance over training, from the logs (Table 2)",
+    ),
     "two-by-two": ("bepal_zoo.analysis.two_by_two", "two methods under two settings, with effects and intervals"),
     "at-budget": ("bepal_zoo.analysis.at_budget", "each run's training evaluation at a budget, as a scores.csv"),
     "graphs": ("bepal_zoo.analysis.graphs", "how dense a MAGIC-family model's graphs are, and who talks"),

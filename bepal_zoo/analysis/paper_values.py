@@ -51,3 +51,8 @@ PAIRS = (("bepal", "tarmac"), ("bepal_graph", "magic"))
 
 #: the paper's Table 3 (BEPAL-Broadcast trained on pp-obstacles, "Transfer" row), by the env it is played on
 PAPER_TABLE3 = {"pp": 19.76, "pp-obstacles": 22.41, "pp-large": 54.62}
+
+
+#: the paper's Table 2: belief prediction error against performance, (Pearson, Spearman) by env (the method
+#: is not named; the paper's Football column is its no-teacher setting)
+PAPER_TABLE2 = {"tj-hard": (-0.25, -0.54), "tj-hard-add0.1": (-0.36, -0.86), "grf-3v1": (-0.40, -0.94)}
