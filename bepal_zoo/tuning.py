@@ -1,7 +1,9 @@
 """Hyperparameter tuning with Optuna, as ``python -m bepal_zoo.train ... -optimize`` (rl-baselines3-zoo style).
 
 Each trial trains a fresh model with sampled settings (``bepal_zoo/hyperparams_opt.py``) for ``-n`` env
-steps and is scored by the env's metric (``steps_to_capture`` minimised on Predator-Prey, ``success`` and
+steps (with ``-i MODEL`` and ``--search-space belief``: ``-n`` more env-steps of that model, its weights, optimizer
+state and step count, with the trial's belief weights; e.g. every trial from the end of a teacher warm-up,
+which then stays off) and is scored by the env's metric (``steps_to_capture`` minimised on Predator-Prey, ``success`` and
 ``deliveries_per_agent`` maximised), evaluated ``--n-evaluations`` times; the pruner stops poor trials at
 those evaluations. A trial that diverges (NaN) or crashes is recorded as failed and the study goes on.
 
@@ -250,6 +252,19 @@ class Tuner:
         self.in_trial = False  # a trial's own code runs: an interrupt stops it there, else after Optuna's bookkeeping
         # before any trial: a space the preset cannot take, or a bad curriculum, would fail every trial
         check_search_space(manager.algo, getattr(self.args, "search_space", "all"))
+        if self.args.trained_agent:  # every trial continues this model: only settings it can take may be tuned
+            if getattr(self.args, "search_space", "all") != "belief":
+                raise ValueError(
+                    f"--trained-agent {self.args.trained_agent} with -optimize: trials continue that model, so only "
+                    "the belief weights can be tuned: add --search-space belief"
+                )
+            if not os.path.isfile(self.args.trained_agent):
+                raise FileNotFoundError(f"--trained-agent {self.args.trained_agent!r} is not a file")
+            env = manager.create_envs(1)  # a model of another preset or env would fail every trial: say so now
+            try:
+                manager.check_trained_agent(self.args.trained_agent, env)
+            finally:
+                env.close()
         if manager.zoo.get("curriculum"):
             manager.curriculum()
 
@@ -296,7 +311,13 @@ class Tuner:
         kwargs = {**manager.model_kwargs, **convert_params(raw, manager.model_kwargs.get("policy_kwargs"))}
         kwargs = manager.worker_kwargs(kwargs)
         env = manager.create_envs(manager.worker_n_envs, model_kwargs=kwargs)  # with the targets the trial's loss needs
-        model = BEPAL(manager.zoo["policy"], env, seed=manager.worker_seed, **kwargs)
+        start = self.args.trained_agent
+        if start:  # the trial's belief weights replace the model's; the network, optimizer and step count go on
+            model = BEPAL.load(start, env=env, **{k: v for k, v in kwargs.items() if k != "policy_kwargs"})
+            if manager.worker_seed is not None:
+                model.set_random_seed(manager.worker_seed)
+        else:
+            model = BEPAL(manager.zoo["policy"], env, seed=manager.worker_seed, **kwargs)
         callback = TrialEvalCallback(
             manager.create_envs(manager.n_eval_envs, eval_env=True, model_kwargs=kwargs) if trial is not None else None,
             trial,
@@ -306,7 +327,11 @@ class Tuner:
             verbose=0,
         )
         try:
-            model.learn(manager.n_timesteps, callback=[*manager.callbacks(evaluation=False), callback])
+            model.learn(
+                manager.n_timesteps,
+                callback=[*manager.callbacks(evaluation=False), callback],
+                reset_num_timesteps=not start,  # a teacher warm-up behind the model stays behind it
+            )
         finally:
             model.get_env().close()  # type: ignore[union-attr]
             if callback.eval_env is not None:

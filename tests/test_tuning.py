@@ -204,3 +204,33 @@ def postgres_url():
 
 def test_two_workers_share_a_postgresql_study(tmp_path, postgres_url):
     run_two_workers(postgres_url, "pg", tmp_path)
+
+
+def test_trials_can_continue_a_trained_model_with_their_belief_weights(tmp_path, monkeypatch):
+    from bepal_zoo.bepal.bepal import BEPAL
+
+    start = train(["--algo", "bepal", "--env", "tj-easy", "-f", str(tmp_path / "start"), "--eval-freq", "-1", *TINY[:4]])
+    trained = BEPAL.load(os.path.join(start, "tj-easy.zip"))
+    weights = {k: v.clone() for k, v in trained.policy.state_dict().items()}
+    seen = []
+    learn = BEPAL.learn
+
+    def recording_learn(self, *args, **kwargs):
+        same = all((self.policy.state_dict()[k] == v).all() for k, v in weights.items())
+        seen.append((self.num_timesteps, same, self.aux_coef, self.vector_coef))
+        return learn(self, *args, **kwargs)
+
+    monkeypatch.setattr(BEPAL, "learn", recording_learn)
+    storage = f"{tmp_path}/journal.log"
+    common = ["--n-trials", "2", "--search-space", "belief", "--storage", storage, "--study-name", "w"]
+    tune(tmp_path, "-i", os.path.join(start, "tj-easy.zip"), *common, algo="bepal", env="tj-easy")
+    trials = optuna.load_study(study_name="w", storage=make_storage(storage)).trials
+    assert [t.state for t in trials] == [optuna.trial.TrialState.COMPLETE] * 2
+    # each trial starts where the model stopped, from its weights, with the trial's own belief weights
+    assert [(steps, same) for steps, same, _, _ in seen] == [(trained.num_timesteps, True)] * 2
+    assert [(a, v) for _, _, a, v in seen] == [(t.params["aux_coef"], t.params["vector_coef"]) for t in trials]
+    with pytest.raises(ValueError, match="only the belief weights can be tuned: add --search-space belief"):
+        tune(tmp_path, "-i", os.path.join(start, "tj-easy.zip"), "--n-trials", "1", algo="bepal", env="tj-easy")
+    with pytest.raises(ValueError, match="is a tarmac"):  # a model of another preset
+        tarmac = train(["--algo", "tarmac", "--env", "tj-easy", "-f", str(tmp_path / "t"), "--eval-freq", "-1", *TINY[:4]])
+        tune(tmp_path, "-i", os.path.join(tarmac, "tj-easy.zip"), *common[:3], "belief", algo="bepal", env="tj-easy")
