@@ -125,8 +125,9 @@ def status_table(plan: Plan, states: dict[str, str]) -> str:
         "| run | state | env-steps | of | env-steps/s | latest score | ETA |",
         "|---|---|---|---|---|---|---|",
     ]
+    progress = {}
     for job in plan.jobs:
-        p = job_progress(job)
+        p = progress[job.name] = job_progress(job)
         state = "finished" if p["finished"] else states.get(job.name, "started" if p["steps"] else "waiting")
         if state in ("started", "waiting") and p["trainer"] is not None:
             state = "running"
@@ -134,7 +135,37 @@ def status_table(plan: Plan, states: dict[str, str]) -> str:
         fps = f"{p['fps']:.0f}" if state == "running" else "-"
         eta = _duration(p["eta_s"]) if state == "running" else "-"
         lines.append(f"| {job.name} | {state} | {p['steps']:,} | {p['target']:,} | {fps} | {score} | {eta} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join([*lines, "", work_left(plan, progress)]) + "\n"
+
+
+def work_left(plan: Plan, progress: dict[str, dict[str, Any]]) -> str:
+    """One line for planning: the runs and env-steps left, and the run time they take (one run at a time; divide
+    by ``--jobs``) at the speeds the plan's runs have trained at: a run's own last speed, else the mean of its
+    env's runs; runs of an env that has not trained yet are counted apart."""
+    by_env: dict[str, list[float]] = {}
+    for job in plan.jobs:
+        if progress[job.name]["fps"] > 0:
+            by_env.setdefault(job.env, []).append(progress[job.name]["fps"])
+    left = [job for job in plan.jobs if not progress[job.name]["finished"]]
+    if not left:
+        return f"Left: nothing ({len(plan.jobs)} runs finished)."
+    steps = seconds = 0.0
+    unknown = 0
+    for job in left:
+        p = progress[job.name]
+        remaining = max(p["target"] - p["steps"], 0)
+        fps = p["fps"] or (float(np.mean(by_env[job.env])) if job.env in by_env else 0.0)
+        steps += remaining
+        if fps > 0:
+            seconds += remaining / fps
+        else:
+            unknown += 1
+    time_left = f"about {_duration(seconds)} of run time at the speeds seen so far" if seconds else "no speed seen yet"
+    rest = ""
+    if unknown and seconds:
+        rest = f" (and {unknown} run{'s of envs that have' if unknown > 1 else ' of an env that has'} not trained yet)"
+    amount = f"{steps / 1e6:,.1f}M" if steps >= 100_000 else f"{steps:,.0f}"
+    return f"Left: {len(left)} of {len(plan.jobs)} runs, {amount} env-steps, {time_left}{rest}."
 
 
 def write_status_table(plan: Plan, states: dict[str, str]) -> str:

@@ -325,3 +325,24 @@ def test_every_shipped_plan_reads_and_its_runs_pack_apart(path):
     plan = campaign.read_plan(path)
     folders = [job.folder for job in plan.jobs]
     assert plan.jobs and len(set(folders)) == len(folders)
+
+
+def test_the_status_says_what_is_left_and_how_long_it_takes_at_the_speeds_seen(tmp_path):
+    plan_path = write_plan(
+        tmp_path,
+        [
+            {"algo": "tarmac", "env": "pp", "seeds": [1, 2], "n_timesteps": 3600},
+            {"algo": "tarmac", "env": "tj-easy", "seeds": [1], "n_timesteps": 1000},
+        ],
+    )
+    plan = campaign.read_plan(plan_path)
+    assert plan.jobs[0].env == "pp" and plan.jobs[2].env == "tj-easy"
+    assert campaign.status_table(plan, {}).rstrip().endswith("Left: 3 of 3 runs, 8,200 env-steps, no speed seen yet.")
+    os.makedirs(plan.jobs[0].folder)
+    run_folder.write_status(plan.jobs[0].folder, timesteps=0, n_timesteps=3600, fps=60.0, finished=False)
+    # pp: each of the 2 runs 3,600 env-steps at the 60/s pp has trained at: 2 minutes; tj-easy's speed is unknown
+    line = campaign.status_table(plan, {}).rstrip().splitlines()[-1]
+    assert line == (
+        "Left: 3 of 3 runs, 8,200 env-steps, about 2m00 of run time at the speeds seen so far "
+        "(and 1 run of an env that has not trained yet)."
+    )
