@@ -220,3 +220,18 @@ def test_summary_table(tmp_path):
     (tmp_path / "tarmac" / "pp_2" / "progress.csv").write_text((tmp_path / "tarmac" / "pp_1" / "progress.csv").read_text())
     rows = summary_rows(str(tmp_path), ["tarmac"], "pp", "r", lower_is_better=True)
     assert rows[-1][:2] == ["tarmac", "mean"] and rows[-1][5] == "4.000" and rows[1][7] == "5.000"
+
+
+def test_learning_curves_draw_the_band_asked_for(tmp_path, monkeypatch):
+    folder = tmp_path / "tarmac" / "pp_1"
+    os.makedirs(folder)
+    (folder / "progress.csv").write_text("time/total_timesteps,train/talk_rate\n100,0.2\n200,0.4\n")
+    bands = []
+    draw = "bepal_zoo.plots.learning_curves.plot_panels"
+    monkeypatch.setattr(draw, lambda curves, labels, paths, band, **kw: bands.append(band))
+    argv = ["-f", str(tmp_path), "--algos", "tarmac", "--env", "pp", "--source", "train", "--key", "train/talk_rate"]
+    main(argv)
+    main([*argv, "--band", "std"])  # the paper's Figure 3: the mean and one standard deviation
+    assert bands == ["seeds", "std"]
+    with pytest.raises(SystemExit):
+        main([*argv, "--band", "median"])

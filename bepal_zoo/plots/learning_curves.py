@@ -1,8 +1,9 @@
-"""Learning curves of zoo runs: evaluation (or training) metric against env-steps, each seed and their mean.
+"""Learning curves of zoo runs: evaluation (or training) metric against env-steps, each seed and their mean
+(``--band std``: the mean and a standard-deviation band, as the paper draws them; ``iqm``: rliable's).
 
     python -m bepal_zoo.plots.learning_curves -f logs --algos bepal tarmac --env pp --key steps_to_capture -o pp.png
     python -m bepal_zoo.plots.learning_curves --algos bepal tarmac --env rware --key deliveries_per_agent \
-        --mark 3000000 "teacher removed" -o rware.png
+        --mark 1500000 "teacher removed" --band std -o rware.png      # the paper's Figure 3
     python -m bepal_zoo.plots.learning_curves --algos bepal tarmac --env grf-3v1 --key success --level 0.014 untrained
     python -m bepal_zoo.plots.learning_curves --algos tarmac-paper bepal-paper --env pp --source train \
         --key train/talk_rate --smooth 100 -o talk_rate.png
@@ -20,7 +21,7 @@ from bepal_zoo.cli_args import add_env_packages_argument, env_id_type, parse_com
 from bepal_zoo.runs import run_folders
 from bepal_zoo.cli import command_name
 from bepal_zoo.plots.logged_curves import read_curve, running_mean
-from bepal_zoo.plots.panels import plot_panels
+from bepal_zoo.plots.panels import BANDS, plot_panels
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,6 +44,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-o", "--output", default="learning_curve.png")
     parser.add_argument("--mark", nargs=2, action="append", metavar=("STEPS", "LABEL"), default=[], help="a vertical line")
     parser.add_argument("--level", nargs=2, action="append", metavar=("VALUE", "LABEL"), default=[], help="a horizontal line")
+    parser.add_argument(
+        "--band",
+        choices=BANDS,
+        default="seeds",
+        help="seeds: every seed thin and their mean; std: the mean, shaded one standard deviation over seeds (the "
+        "paper's figures); iqm: the interquartile mean with its 95 %% bootstrap band",
+    )
     add_env_packages_argument(parser)
     return parser
 
@@ -52,7 +60,7 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def plot_runs(args: argparse.Namespace) -> None:
-    """The figure of ``main``'s arguments: each algo's runs on one env, every seed thin and their mean."""
+    """The figure of ``main``'s arguments: each algo's runs on one env, summarised by ``args.band``."""
     curves = {}
     roots = [args.log_folder] if isinstance(args.log_folder, str) else args.log_folder
     for algo in args.algos:
@@ -62,7 +70,7 @@ def plot_runs(args: argparse.Namespace) -> None:
         curves[algo] = [running_mean(*read_curve(folder, args.key, args.source), args.smooth) for folder in folders]
     marks = [(float(steps), label) for steps, label in args.mark]
     levels = [(float(value), label) for value, label in args.level]
-    plot_panels({args.env: curves}, {args.env: args.key}, [args.output], "seeds", marks=marks, levels=levels)
+    plot_panels({args.env: curves}, {args.env: args.key}, [args.output], args.band, marks=marks, levels=levels)
     print(f"Saved {args.output}")
 
 
