@@ -210,8 +210,6 @@ class ExperimentManager:
         model_kwargs = self.worker_kwargs(self.model_kwargs)
         load_path = checkpoint[1] if checkpoint else self.args.trained_agent
         if load_path:
-            if not os.path.isfile(load_path):
-                raise FileNotFoundError(f"--trained-agent {load_path!r} is not a file")
             if not checkpoint:
                 self.check_trained_agent(load_path, env)
             kwargs = {k: v for k, v in model_kwargs.items() if k not in ("policy_kwargs",)}
@@ -239,6 +237,8 @@ class ExperimentManager:
     def check_trained_agent(self, path: str, env: Any) -> None:
         """Refuse ``-i`` with a model of another preset (a baseline must not be a relabelled other algo) or of
         another env's observations, naming both, before it is loaded."""
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"--trained-agent {path!r} is not a file")
         data, _ = safe_load.read_data(path)
         objects = safe_load.safe_custom_objects(data, BEPAL.policy_aliases)
         policy, belief = objects["policy_class"].__name__, float(data.get("aux_coef", 0.0)) > 0

@@ -184,29 +184,38 @@ def find_runs(folders: list[str], envs: list[str] | None = None) -> list[Run]:
     from bepal_zoo.common.run_folder import read_status
 
     runs = []
-    for root in folders:
-        if not os.path.isdir(root):
-            raise FileNotFoundError(f"No folder {root!r} (-f: the root of the run folders)")
-        for model in sorted(glob.glob(os.path.join(glob.escape(root), "*", "*_[0-9]*", "*.zip"))):
-            folder, name = os.path.split(model)
-            env, label = name.removesuffix(".zip"), os.path.basename(os.path.dirname(folder))
-            if not os.path.basename(folder).startswith(f"{env}_") or (envs and env not in envs):
-                continue  # best_model.zip, checkpoints, other envs
-            status = read_status(folder)
-            if not status and os.path.isfile(os.path.join(folder, "status.json")):  # unreadable: may be unfinished
-                print(f"Skipping {folder}: its status.json cannot be read (resume the run to rewrite it)", file=sys.stderr)
-                continue
-            if status and status.get("finished") is not True:  # ("no" is not finished)
-                continue
-            config = _read_yaml(os.path.join(folder, env, "config.yml"))
-            args = _read_yaml(os.path.join(folder, env, "args.yml"))
-            steps = int(status.get("timesteps") or config.get("n_timesteps") or 0)
-            protocol = str(args.get("protocol") or "zoo")
-            algo, own = str(args.get("algo", label)), not args.get("hyperparams")
-            greedy = bool(args.get("deterministic_eval"))
-            runs.append(Run(label, algo, env, args.get("seed"), folder, steps, protocol, own, greedy))
+    for model in files_in_run_folders(folders, "*.zip"):
+        folder, name = os.path.split(model)
+        env, label = name.removesuffix(".zip"), os.path.basename(os.path.dirname(folder))
+        if not os.path.basename(folder).startswith(f"{env}_") or (envs and env not in envs):
+            continue  # best_model.zip, checkpoints, other envs
+        status = read_status(folder)
+        if not status and os.path.isfile(os.path.join(folder, "status.json")):  # unreadable: may be unfinished
+            print(f"Skipping {folder}: its status.json cannot be read (resume the run to rewrite it)", file=sys.stderr)
+            continue
+        if status and status.get("finished") is not True:  # ("no" is not finished)
+            continue
+        config = read_run_yaml(os.path.join(folder, env, "config.yml"))
+        args = read_run_yaml(os.path.join(folder, env, "args.yml"))
+        steps = int(status.get("timesteps") or config.get("n_timesteps") or 0)
+        protocol = str(args.get("protocol") or "zoo")
+        algo, own = str(args.get("algo", label)), not args.get("hyperparams")
+        greedy = bool(args.get("deterministic_eval"))
+        runs.append(Run(label, algo, env, args.get("seed"), folder, steps, protocol, own, greedy))
     return runs
 
 
-def _read_yaml(path: str) -> dict[str, Any]:
+def files_in_run_folders(roots: list[str], name: str) -> list[str]:
+    """Every file matching ``name`` (a glob) in a ``<root>/<label>/<env>_<N>/`` folder, root by root, each in
+    path order; an error for a root that is not a folder."""
+    found = []
+    for root in roots:
+        if not os.path.isdir(root):
+            raise FileNotFoundError(f"No folder {root!r} (-f: the root of the run folders)")
+        found += sorted(glob.glob(os.path.join(glob.escape(root), "*", "*_[0-9]*", name)))
+    return found
+
+
+def read_run_yaml(path: str) -> dict[str, Any]:
+    """A run's YAML record (``<env>/config.yml``, ``<env>/args.yml``) as a mapping; empty where it is missing."""
     return read_yaml_mapping(path, "the run's record") if os.path.isfile(path) else {}

@@ -258,9 +258,7 @@ class Tuner:
                     f"--trained-agent {self.args.trained_agent} with -optimize: trials continue that model, so only "
                     "the belief weights can be tuned: add --search-space belief"
                 )
-            if not os.path.isfile(self.args.trained_agent):
-                raise FileNotFoundError(f"--trained-agent {self.args.trained_agent!r} is not a file")
-            env = manager.create_envs(1)  # a model of another preset or env would fail every trial: say so now
+            env = manager.create_envs(1)  # a missing file, or a model of another preset or env, would fail every trial
             try:
                 manager.check_trained_agent(self.args.trained_agent, env)
             finally:

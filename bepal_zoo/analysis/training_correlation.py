@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import glob
 import math
 import os
 from dataclasses import dataclass
@@ -36,7 +35,7 @@ from bepal_zoo.analysis.page_tables import write_table
 from bepal_zoo.analysis.paper_values import PAPER_TABLE2
 from bepal_zoo.cli import command_name
 from bepal_zoo.cli_args import add_env_packages_argument, parse_command_line, run_command
-from bepal_zoo.common.yaml_files import read_yaml_mapping
+from bepal_zoo.runs import files_in_run_folders, read_run_yaml
 
 #: the belief decoder's loss every BEPAL model logs (the vector decoder: every env has a vector target)
 LOSS_COLUMN = "train/vector_loss"
@@ -56,8 +55,7 @@ class RunCorrelation:
 def warmup_end(folder: str, env_id: str) -> float:
     """The env-steps up to which a teacher acts in the run's rollouts (0: none; inf: throughout), from the
     settings it trained with (``<folder>/<env_id>/config.yml``)."""
-    path = os.path.join(folder, env_id, "config.yml")
-    config = read_yaml_mapping(path) if os.path.isfile(path) else {}
+    config = read_run_yaml(os.path.join(folder, env_id, "config.yml"))
     prob = config.get("teacher_prob", 0.0)
     if isinstance(prob, (int, float)) and prob <= 0:
         return 0.0
@@ -98,16 +96,13 @@ def find_logged_runs(
 ) -> list[tuple[str, str, str]]:
     """(folder, label, env) of every ``<root>/<label>/<env>_<N>/`` with a ``progress.csv``, finished or not."""
     found = []
-    for root in roots:
-        if not os.path.isdir(root):
-            raise FileNotFoundError(f"No folder {root!r}")
-        for path in sorted(glob.glob(os.path.join(glob.escape(root), "*", "*_[0-9]*", "progress.csv"))):
-            folder = os.path.dirname(path)
-            label = os.path.basename(os.path.dirname(folder))
-            env_id, suffix = os.path.basename(folder).rsplit("_", 1)
-            if not suffix.isdigit() or (envs and env_id not in envs) or (labels and label not in labels):
-                continue
-            found.append((folder, label, env_id))
+    for path in files_in_run_folders(roots, "progress.csv"):
+        folder = os.path.dirname(path)
+        label = os.path.basename(os.path.dirname(folder))
+        env_id, suffix = os.path.basename(folder).rsplit("_", 1)
+        if not suffix.isdigit() or (envs and env_id not in envs) or (labels and label not in labels):
+            continue
+        found.append((folder, label, env_id))
     return found
 
 
