@@ -55,7 +55,7 @@ class ExperimentManager:
         self.algo, self.env_id = args.algo, args.env
         hyperparams = read_hyperparams(self.algo, self.env_id, args.conf_file, getattr(args, "protocol", "zoo"))
         if getattr(args, "trial_id", None) is not None:  # retrain a stored trial's settings
-            from bepal_zoo.tuning import trial_hyperparams
+            from bepal_zoo.study_storage import trial_hyperparams
 
             if not args.storage or not args.study_name:
                 raise ValueError("--trial-id needs --storage and --study-name")

@@ -19,7 +19,8 @@ from bepal_zoo import BEPAL
 from bepal_zoo import train as train_module
 from bepal_zoo.common import run_folder
 from bepal_zoo.exp_manager import ExperimentManager
-from bepal_zoo.tuning import TrialSeededSampler, fail_orphaned_trials, make_sampler
+from bepal_zoo.study_storage import fail_orphaned_trials
+from bepal_zoo.tuning import TrialSeededSampler, make_sampler
 
 
 def one_line(error: BaseException) -> str:

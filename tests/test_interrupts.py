@@ -177,7 +177,7 @@ def test_a_resume_without_its_curve_or_any_whole_checkpoint_is_refused_in_one_li
 def test_an_interrupted_study_stops_in_one_line_and_keeps_its_trials(tmp_path):
     import optuna
 
-    from bepal_zoo.tuning import make_storage
+    from bepal_zoo.study_storage import make_storage
 
     storage = str(tmp_path / "study.log")
     command = [sys.executable, "-m", "bepal_zoo.train", "--algo", "tarmac", "--env", "pp", "-optimize", "--n-trials", "20"]

@@ -14,7 +14,7 @@ import yaml
 from bepal_zoo.hyperparams_opt import convert_params, sample_params
 from bepal_zoo.train import train
 from bepal_zoo import tuning
-from bepal_zoo.tuning import make_storage
+from bepal_zoo.study_storage import make_storage
 
 TINY = ["--hyperparams", "n_envs:4", "-n", "160", "--n-evaluations", "2", "--eval-episodes", "4", "--verbose", "0"]
 
