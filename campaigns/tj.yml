@@ -1,5 +1,6 @@
 # The Traffic Junction zoo (Table 1, TJ columns): the four Table 1 algorithms on tj-hard and tj-hard-add0.1,
-# 3 seeds each, first to 5M env-steps (24 runs of ~2 h per thread: about a day on 2 cores), then the cells whose
+# 3 seeds each, first to 5M env-steps (24 runs of ~5 h each on one core beside another run, magic and bepal_graph
+# ~6.5 h: about 120 core-hours), then the cells whose
 # curves still rise extended towards the YAML's 10M by raising n_timesteps here (a finished run continues from
 # its last checkpoint). The costliest column; the networks run on the cars in the system only
 # (docs/results/tj-sparse-speed/: 2.09x the PPO training speed of every car slot on tj-hard).
