@@ -109,6 +109,25 @@ def test_curves_of_algos_from_several_run_roots_each_from_the_first_root_that_ha
     assert [c[1].tolist() for c in drawn["tarmac"]] == [[0.1, 0.1]] and [c[1].tolist() for c in drawn["magic"]] == [[0.5, 0.5]]
     with pytest.raises(FileNotFoundError, match="No runs of bepal on pp under"):  # the command: one line (run_command)
         main(["-f", *roots, "--algos", "bepal", "--env", "pp"])
+    drawn.clear()  # a campaign part-way through: the algorithms without runs are left out, with a warning
+    with pytest.warns(UserWarning, match="No runs of bepal, commnet on pp under .*: left out"):
+        main(
+            [
+                "-f",
+                *roots,
+                "--algos",
+                "bepal",
+                "magic",
+                "commnet",
+                "--env",
+                "pp",
+                "--source",
+                "train",
+                "--key",
+                "train/talk_rate",
+            ]
+        )
+    assert list(drawn) == ["magic"]
 
 
 # two seeds evaluated at different steps: aligned on 50, 100, 150, 200 they are [1.5, 2, 2.5, 3] and [2, 2.5, 3, 5]

@@ -16,6 +16,7 @@ one, such as ``train/talk_rate``; ``--smooth N`` draws the running mean of N row
 from __future__ import annotations
 
 import argparse
+import warnings
 
 from bepal_zoo.cli_args import add_env_packages_argument, env_id_type, parse_command_line, run_command
 from bepal_zoo.runs import run_folders
@@ -65,9 +66,13 @@ def plot_runs(args: argparse.Namespace) -> None:
     roots = [args.log_folder] if isinstance(args.log_folder, str) else args.log_folder
     for algo in args.algos:
         folders = next((found for root in roots if (found := run_folders(root, algo, args.env))), [])
-        if not folders:
-            raise FileNotFoundError(f"No runs of {algo} on {args.env} under {' or '.join(roots)}")
-        curves[algo] = [running_mean(*read_curve(folder, args.key, args.source), args.smooth) for folder in folders]
+        if folders:
+            curves[algo] = [running_mean(*read_curve(folder, args.key, args.source), args.smooth) for folder in folders]
+    missing = [algo for algo in args.algos if algo not in curves]
+    if not curves:
+        raise FileNotFoundError(f"No runs of {', '.join(missing)} on {args.env} under {' or '.join(roots)}")
+    if missing:  # a campaign part-way through: the figure of the algorithms trained so far
+        warnings.warn(f"No runs of {', '.join(missing)} on {args.env} under {' or '.join(roots)}: left out", stacklevel=2)
     marks = [(float(steps), label) for steps, label in args.mark]
     levels = [(float(value), label) for value, label in args.level]
     plot_panels({args.env: curves}, {args.env: args.key}, [args.output], args.band, marks=marks, levels=levels)
