@@ -28,6 +28,7 @@ import os
 import shlex
 import sys
 import warnings
+import zipfile
 from typing import Any
 
 import numpy as np
@@ -83,11 +84,11 @@ class ExperimentManager:
         self.is_main = distributed.is_main_process()
         self.n_timesteps = args.n_timesteps or int(self.zoo.get("n_timesteps", 1_000_000))
         teacher_steps = self.model_kwargs.get("teacher_steps")
-        if teacher_steps is not None and teacher_steps >= self.n_timesteps:
-            warnings.warn(
-                f"teacher_steps={teacher_steps} >= n_timesteps={self.n_timesteps}: the whole run is teacher warm-up",
-                stacklevel=2,
-            )
+        # -i continues the model's step count (-n more env-steps): a model already past the warm-up has no teacher
+        start = self._trained_agent_timesteps()
+        if teacher_steps is not None and teacher_steps >= start + self.n_timesteps:
+            of = f"{start:,} + {self.n_timesteps:,}" if start else f"n_timesteps={self.n_timesteps}"
+            warnings.warn(f"teacher_steps={teacher_steps} >= {of}: the whole run is teacher warm-up", stacklevel=2)
         self.eval_env_kwargs = {**self.env_kwargs, **(getattr(args, "eval_env_kwargs", None) or {})}
         if args.seed is None:  # drawn, printed and saved, as rl-baselines3-zoo does, so any run can be repeated
             args.seed = distributed.broadcast_object(int(np.random.SeedSequence().generate_state(1)[0] % 2**31))
@@ -233,6 +234,15 @@ class ExperimentManager:
             )
         model.set_logger(self.make_logger())  # SB3 then ignores tensorboard_log: make_logger writes TensorBoard
         return model
+
+    def _trained_agent_timesteps(self) -> int:
+        """The env-steps the ``-i`` model has trained (0 without one, or for a file that is not a model: the
+        load reports that)."""
+        path = getattr(self.args, "trained_agent", None)
+        try:
+            return run_folder.model_timesteps(path) if path else 0
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+            return 0
 
     def check_trained_agent(self, path: str, env: Any) -> None:
         """Refuse ``-i`` with a model of another preset (a baseline must not be a relabelled other algo) or of

@@ -8,6 +8,8 @@ import socket
 import subprocess
 import sys
 import time
+import warnings
+import zipfile
 
 import numpy as np
 import optuna
@@ -165,6 +167,18 @@ def test_a_teacher_warm_up_as_long_as_the_run_is_warned(tmp_path):
     args.hyperparams = {"teacher_steps": 1000}
     with pytest.warns(UserWarning, match="teacher_steps=1000 >= n_timesteps=500: the whole run is teacher warm-up"):
         ExperimentManager(args, argv)
+    # -i continues the model's step count: -n more env-steps after those it has trained
+    for trained, warned in ((400, True), (600, False)):
+        model = tmp_path / f"model_{trained}.zip"
+        with zipfile.ZipFile(model, "w") as archive:
+            archive.writestr("data", json.dumps({"num_timesteps": trained}))
+        args = train_module.build_parser().parse_args([*argv, "-i", str(model)])
+        args.hyperparams = {"teacher_steps": 1000}
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ExperimentManager(args, argv)
+        messages = [str(w.message) for w in caught if "teacher warm-up" in str(w.message)]
+        assert messages == ([f"teacher_steps=1000 >= {trained} + 500: the whole run is teacher warm-up"] if warned else [])
 
 
 # ------------------------------------------------------------------------------------------ tuning
