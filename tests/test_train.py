@@ -171,10 +171,11 @@ def test_benchmark_runs(capsys):
 def test_benchmark_profiles_one_update_by_op_kind(capsys):
     from bepal_zoo.speed import main as benchmark
 
-    argv = ["--envs", "pp", "--n-envs", "4", "--iterations", "1", "--num-threads", "1", "--n-epochs", "2"]
+    # a short rollout: building torch.profiler's table from the recorded ops took most of the test's time
+    argv = ["--envs", "pp", "--n-envs", "4", "--n-steps", "10", "--iterations", "1", "--num-threads", "1", "--n-epochs", "2"]
     benchmark([*argv, "--profile-update", "5"])
     out = capsys.readouterr().out
-    assert re.search(r"one update \(160 env-steps, 2 epochs\): [\d.]+ s profiled", out)
+    assert re.search(r"one update \(40 env-steps, 2 epochs\): [\d.]+ s profiled", out)
     table = out[out.index("Self CPU %") :]
     assert "aten::mm" in table or "aten::addmm" in table  # the linear layers' products
     rows = table.split("\n")[2:]  # after the header and its rule, up to the closing rule
