@@ -95,3 +95,10 @@ def test_bad_scores_are_refused_and_one_seed_has_no_interval():
     assert advantage[0] == pytest.approx(10.5) and np.isnan(advantage[1])
     together = statistics.interval_estimates({"a": [1.0, 5.0, 2.0], "b": [3.0, 9.0, 4.0, 8.0]}, reps=300, seed=4)
     assert together["b"] == statistics.interval_estimates({"b": [3.0, 9.0, 4.0, 8.0]}, reps=300, seed=4)["b"]
+
+
+def test_counts_print_with_the_papers_two_decimals_and_rates_with_three():
+    from bepal_envs import get_spec
+
+    digits = {env: statistics.metric_digits(get_spec(env).game.score[0]) for env in ("pp", "rware", "tj-hard", "grf-3v1")}
+    assert digits == {"pp": 2, "rware": 2, "tj-hard": 3, "grf-3v1": 3}

@@ -34,9 +34,15 @@ def require_rliable() -> None:
     _rliable()
 
 
+# The paper prints counts with 2 decimals (17.65 steps, 14.11 shelves) and rates with 4; a rate over 1,024 games is
+# good to about 0.01, so 3.
+COUNT_METRICS = ("steps_to_capture", "deliveries_per_agent")
+
+
 def metric_digits(metric: str) -> int:
-    """Decimals a score is printed with: 2 for steps to capture, 3 for rates and rewards."""
-    return 2 if metric == "steps_to_capture" else 3
+    """Decimals a score is printed with: 2 for counts per episode (steps to capture, deliveries per agent), 3 for
+    rates and rewards."""
+    return 2 if metric in COUNT_METRICS else 3
 
 
 def format_steps(n: int) -> str:
