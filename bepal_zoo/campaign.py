@@ -323,6 +323,7 @@ def pack(plan: Plan) -> list[str]:
     """Copy into the plan's pack folder what continues or reports each run on another machine: the
     evaluations, log (thinned: :func:`thin_log`), settings, status and code record; the final model of a
     finished run (without its optimizer state), else its latest checkpoint (replacing the one packed before).
+    A run whose pack is further along than this machine's run folder is left as packed, with a warning.
     Returns the runs packed."""
     if not plan.pack_folder:
         raise ValueError(f"plan {plan.name} has no pack_folder")
@@ -332,6 +333,16 @@ def pack(plan: Plan) -> list[str]:
         if latest is None:
             continue
         target = os.path.join(plan.pack_folder, job.label, f"{job.env}_{job.seed}")
+        ahead, here = saved_steps(target), saved_steps(job.folder)
+        if ahead > here:
+            # this machine's run is behind the pack (it went on from an older pack, or the pack folder was
+            # committed elsewhere since): packing it would put hours of training back
+            print(
+                f"{job.name}: kept the packed run at {ahead:,} env-steps, ahead of this machine's ({here:,}); "
+                "restore it first (campaign PLAN --status)",
+                file=sys.stderr,
+            )
+            continue
         os.makedirs(target, exist_ok=True)
         for name in os.listdir(target):
             if name.endswith(".zip"):
@@ -351,6 +362,16 @@ def pack(plan: Plan) -> list[str]:
                 run_folder.compact_model(best, os.path.join(target, os.path.basename(best)))
         packed.append(job.name)
     return packed
+
+
+def saved_steps(folder: str) -> int:
+    """The env-steps a run folder or its pack holds: a finished run's count, else its latest checkpoint's (0:
+    none)."""
+    status = run_folder.read_status(folder)
+    if status.get("finished") is True:
+        return int(status.get("timesteps", 0))
+    latest = run_folder.latest_checkpoint(folder)
+    return latest[0] if latest else 0
 
 
 def restore(plan: Plan) -> list[str]:

@@ -1,12 +1,15 @@
 """Campaigns: a plan's runs trained in parallel, killed with ``kill -9`` and continued, packed and restored."""
 
 import glob
+import json
 import os
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
 import time
+import types
 
 import numpy as np
 import pytest
@@ -97,6 +100,22 @@ def test_finished_runs_are_not_retrained_changed_ones_are_refused_and_packs_rest
     fresh = campaign.read_plan(plan_path, log_folder=str(tmp_path / "elsewhere"))  # a fresh machine
     assert campaign.restore(fresh) == ["tarmac/pp_1"]
     assert campaign.job_progress(fresh.jobs[0])["finished"]
+
+    # a machine whose run went on from an older pack is behind it: packing it there changes nothing
+    behind = campaign.read_plan(plan_path, log_folder=str(tmp_path / "behind")).jobs[0]
+    shutil.copytree(job.folder, behind.folder)
+    (first, _), *later = run_folder.checkpoints(behind.folder)
+    for _, path in later:
+        os.remove(path)
+    os.remove(os.path.join(behind.folder, "pp.zip"))
+    status = {**run_folder.read_status(behind.folder), "finished": False, "timesteps": first}
+    with open(os.path.join(behind.folder, run_folder.STATUS_FILE), "w") as file:
+        json.dump(status, file)
+    before = {name: os.path.getmtime(os.path.join(packed, name)) for name in os.listdir(packed)}
+    capsys.readouterr()
+    assert campaign.pack(campaign.read_plan(plan_path, log_folder=str(tmp_path / "behind"))) == []
+    assert "tarmac/pp_1: kept the packed run at 1,9" in capsys.readouterr().err
+    assert {name: os.path.getmtime(os.path.join(packed, name)) for name in os.listdir(packed)} == before
 
     changed = write_plan(
         tmp_path, [{"algo": "tarmac", "env": "pp", "hyperparams": {**TINY, "ent_coef": 0.05}}], n_timesteps=3200
@@ -346,3 +365,66 @@ def test_the_status_says_what_is_left_and_how_long_it_takes_at_the_speeds_seen(t
         "Left: 3 of 3 runs, 8,200 env-steps, about 2m00 of run time at the speeds seen so far "
         "(and 1 run of an env that has not trained yet)."
     )
+
+
+@pytest.fixture
+def repo_of_a_tiny_campaign(tmp_path):
+    """A git repository of this checkout's code with a plan of one long ``tarmac`` run listed in progress at its
+    one commit: its ``git``, ``script`` (``scripts/campaigns.sh``), ``commit`` and ``plan``. Whatever the test
+    started is stopped after it."""
+    repo = tmp_path / "repo"
+    for part in ("bepal_zoo", "envs", "hyperparams", "scripts"):
+        shutil.copytree(os.path.join(ROOT, part), repo / part, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    os.makedirs(repo / "campaigns")
+    plan = yaml.safe_load(open(write_plan(tmp_path, [{"algo": "tarmac", "env": "pp"}], n_timesteps=640000)))
+    plan["pack_folder"] = "packs/tiny"
+    (repo / "campaigns" / "tiny.yml").write_text(yaml.safe_dump(plan))
+    env = {
+        **os.environ,
+        "BEPAL_FROZEN": str(tmp_path / "frozen"),
+        "BEPAL_DRIVER_LOGS": str(tmp_path / "logs"),
+        "BEPAL_PACK_EVERY": "3600",
+        **{f"GIT_{who}_{what}": value for who in ("AUTHOR", "COMMITTER") for what, value in (("NAME", "t"), ("EMAIL", "t@t"))},
+    }
+
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=repo, env=env, check=True, capture_output=True, text=True).stdout
+
+    git("init", "-q")
+    git("add", "-A")
+    git("commit", "-q", "-m", "code")
+    commit = git("rev-parse", "HEAD").strip()
+    (repo / "campaigns" / "in-progress.txt").write_text(f"# plan commit jobs\ncampaigns/tiny.yml {commit[:7]} 1\n")
+
+    def script(action):
+        return subprocess.run(["bash", "scripts/campaigns.sh", action], cwd=repo, env=env, capture_output=True, text=True)
+
+    yield types.SimpleNamespace(git=git, script=script, commit=commit, plan=plan)
+    subprocess.run(["pkill", "-f", "bepal_zoo.campaign campaigns/tiny.yml"])
+    subprocess.run(["pkill", "-f", str(tmp_path)])
+
+
+def test_the_campaign_script_trains_from_a_frozen_commit_and_stops_into_a_committed_pack(repo_of_a_tiny_campaign, tmp_path):
+    """``scripts/campaigns.sh``: start trains each listed plan from a worktree of its commit (not the checkout
+    itself, which moves on); stop SIGTERMs the drivers (the run checkpoints its step, unfinished) and commits
+    the pack."""
+    repo = repo_of_a_tiny_campaign
+    git, commit, plan = repo.git, repo.commit, repo.plan
+    frozen = str(tmp_path / "frozen" / commit[:7])
+    started = repo.script("start")
+    assert started.returncode == 0, started.stderr
+    assert f"campaigns/tiny.yml: started from {commit[:7]} in {frozen}" in started.stdout
+    folder = os.path.join(plan["log_folder"], "tarmac", "pp_1")
+    wait_for(lambda: run_folder.latest_checkpoint(folder) is not None and run_folder.read_status(folder).get("pid"))
+    assert os.readlink(f"/proc/{run_folder.read_status(folder)['pid']}/cwd") == frozen
+
+    stopped = repo.script("stop")
+    assert stopped.returncode == 0, stopped.stderr
+    assert "stopped 1 drivers" in stopped.stdout
+    status = run_folder.read_status(folder)
+    assert not status["finished"] and not alive(status["pid"])
+    steps = run_folder.latest_checkpoint(folder)[0]
+    assert steps == status["timesteps"]  # the interrupt checkpoint: nothing trained since is lost
+    assert "packed" in git("log", "-1", "--format=%s")
+    assert f"packs/tiny/tarmac/pp_1/rl_model_{steps}_steps.zip" in git("ls-files", "packs").split()
+    assert not git("status", "--porcelain", "packs")
