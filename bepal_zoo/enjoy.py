@@ -2,7 +2,7 @@
 
 python -m bepal_zoo.enjoy --algo bepal --env pp -f logs                    # the latest run, printed step by step
 python -m bepal_zoo.enjoy --algo bepal --env pp -f logs --exp-id 2 --load-best --n-episodes 64 --n-envs 64
-python -m bepal_zoo.enjoy --algo tarmac --env tj-easy -f logs --load-checkpoint 500000 --no-render
+python -m bepal_zoo.enjoy --algo tarmac --env tj-easy -f logs --load-checkpoint 400000 --no-render
 python -m bepal_zoo.enjoy --algo bepal --env pp -f logs --no-render --gif pp.gif   # game 0's first episode
 
 Loads ``<folder>/<algo>/<env>_<N>/<env>.zip`` (``--load-best``: ``best_model.zip``, ``--load-checkpoint S``:

@@ -254,3 +254,19 @@ def test_learning_curves_draw_the_band_asked_for(tmp_path, monkeypatch):
     assert bands == ["seeds", "std"]
     with pytest.raises(SystemExit):
         main([*argv, "--band", "median"])
+
+
+def test_learning_curves_draw_the_envs_score_unless_a_key_is_given(tmp_path, monkeypatch):
+    folder = tmp_path / "bepal" / "rware_1"
+    os.makedirs(folder)
+    steps, episodes = np.array([100, 200]), np.ones((2, 4))
+    np.savez(folder / "evaluations.npz", timesteps=steps, results=50 * episodes, ep_lengths=500 * episodes,
+             deliveries_per_agent=12 * episodes)  # fmt: skip
+    drawn = []
+    monkeypatch.setattr(
+        "bepal_zoo.plots.learning_curves.plot_panels",
+        lambda curves, keys, *rest, **kw: drawn.append((keys["rware"], curves["rware"]["bepal"][0][1].tolist())),
+    )
+    main(["-f", str(tmp_path), "--algos", "bepal", "--env", "rware"])
+    main(["-f", str(tmp_path), "--algos", "bepal", "--env", "rware", "--key", "r"])
+    assert drawn == [("deliveries_per_agent", [12.0, 12.0]), ("r", [50.0, 50.0])]

@@ -1,14 +1,15 @@
 """Learning curves of zoo runs: evaluation (or training) metric against env-steps, each seed and their mean
 (``--band std``: the mean and a standard-deviation band, as the paper draws them; ``iqm``: rliable's).
 
-    python -m bepal_zoo.plots.learning_curves -f logs --algos bepal tarmac --env pp --key steps_to_capture -o pp.png
-    python -m bepal_zoo.plots.learning_curves --algos bepal tarmac --env rware --key deliveries_per_agent \
+    python -m bepal_zoo.plots.learning_curves -f logs --algos bepal tarmac --env pp -o pp.png   # the env's score
+    python -m bepal_zoo.plots.learning_curves --algos bepal tarmac --env rware \
         --mark 1500000 "teacher removed" --band std -o rware.png      # the paper's Figure 3
-    python -m bepal_zoo.plots.learning_curves --algos bepal tarmac --env grf-3v1 --key success --level 0.014 untrained
+    python -m bepal_zoo.plots.learning_curves --algos bepal tarmac --env grf-3v1 --level 0.014 untrained
     python -m bepal_zoo.plots.learning_curves --algos tarmac-paper bepal-paper --env pp --source train \
         --key train/talk_rate --smooth 100 -o talk_rate.png
 
-Reads ``evaluations.npz`` of every ``<log_folder>/<algo>/<env>_<N>/`` run (``--source train`` reads
+Reads ``--key`` (default: the env's score, as ``plots.curves``) from ``evaluations.npz`` of every
+``<log_folder>/<algo>/<env>_<N>/`` run (``--source train`` reads
 ``progress.csv`` and its ``rollout/ep_<key>_mean`` column instead, or the column ``key`` itself when it names
 one, such as ``train/talk_rate``; ``--smooth N`` draws the running mean of N rows).
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import warnings
 
+from bepal_envs import get_spec
 from bepal_zoo.cli_args import add_env_packages_argument, env_id_type, parse_command_line, run_command
 from bepal_zoo.runs import run_folders
 from bepal_zoo.cli import command_name
@@ -36,9 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--env", required=True, type=env_id_type, metavar="ENV")
     parser.add_argument(
         "--key",
-        default="r",
-        help="r (team return), l, an env metric such as success, or (--source train) a progress.csv column "
-        "such as train/talk_rate",
+        default=None,
+        help="the env's score (default: steps_to_capture, success, deliveries_per_agent), r (team return), l, "
+        "another env metric, or (--source train) a progress.csv column such as train/talk_rate",
     )
     parser.add_argument("--source", choices=["eval", "train"], default="eval")
     parser.add_argument("--smooth", type=int, default=1, metavar="N", help="draw the running mean of N rows (default 1: none)")
@@ -62,12 +64,13 @@ def main(argv: list[str] | None = None) -> None:
 
 def plot_runs(args: argparse.Namespace) -> None:
     """The figure of ``main``'s arguments: each algo's runs on one env, summarised by ``args.band``."""
+    key = args.key or get_spec(args.env).game.score[0]
     curves = {}
     roots = [args.log_folder] if isinstance(args.log_folder, str) else args.log_folder
     for algo in args.algos:
         folders = next((found for root in roots if (found := run_folders(root, algo, args.env))), [])
         if folders:
-            curves[algo] = [running_mean(*read_curve(folder, args.key, args.source), args.smooth) for folder in folders]
+            curves[algo] = [running_mean(*read_curve(folder, key, args.source), args.smooth) for folder in folders]
     missing = [algo for algo in args.algos if algo not in curves]
     if not curves:
         raise FileNotFoundError(f"No runs of {', '.join(missing)} on {args.env} under {' or '.join(roots)}")
@@ -75,7 +78,7 @@ def plot_runs(args: argparse.Namespace) -> None:
         warnings.warn(f"No runs of {', '.join(missing)} on {args.env} under {' or '.join(roots)}: left out", stacklevel=2)
     marks = [(float(steps), label) for steps, label in args.mark]
     levels = [(float(value), label) for value, label in args.level]
-    plot_panels({args.env: curves}, {args.env: args.key}, [args.output], args.band, marks=marks, levels=levels)
+    plot_panels({args.env: curves}, {args.env: key}, [args.output], args.band, marks=marks, levels=levels)
     print(f"Saved {args.output}")
 
 
