@@ -332,8 +332,8 @@ def pack(plan: Plan) -> list[str]:
         latest = run_folder.latest_checkpoint(job.folder)
         if latest is None:
             continue
-        target = os.path.join(plan.pack_folder, job.label, f"{job.env}_{job.seed}")
-        ahead, here = saved_steps(target), saved_steps(job.folder)
+        target = packed_folder(plan, job)
+        ahead, here = progress_of_pack(target, job)
         if ahead > here:
             # this machine's run is behind the pack (it went on from an older pack, or the pack folder was
             # committed elsewhere since): packing it would put hours of training back
@@ -364,14 +364,15 @@ def pack(plan: Plan) -> list[str]:
     return packed
 
 
-def saved_steps(folder: str) -> int:
-    """The env-steps a run folder or its pack holds: a finished run's count, else its latest checkpoint's (0:
-    none)."""
-    status = run_folder.read_status(folder)
-    if status.get("finished") is True:
-        return int(status.get("timesteps", 0))
-    latest = run_folder.latest_checkpoint(folder)
-    return latest[0] if latest else 0
+def packed_folder(plan: Plan, job: Job) -> str:
+    assert plan.pack_folder
+    return os.path.join(plan.pack_folder, job.label, f"{job.env}_{job.seed}")
+
+
+def progress_of_pack(pack: str, job: Job) -> tuple[int, int]:
+    """Env-steps of ``job``'s pack and of its run folder here (0 where there is none): where the pack's are more,
+    :func:`restore` copies it and :func:`pack` leaves it as it is."""
+    return int(run_folder.read_status(pack).get("timesteps", 0)), job_progress(job)["steps"]
 
 
 def restore(plan: Plan) -> list[str]:
@@ -380,11 +381,11 @@ def restore(plan: Plan) -> list[str]:
         return []
     restored = []
     for job in plan.jobs:
-        source = os.path.join(plan.pack_folder, job.label, f"{job.env}_{job.seed}")
+        source = packed_folder(plan, job)
         if not os.path.isdir(source):
             continue
-        packed_steps = int(run_folder.read_status(source).get("timesteps", 0))
-        if packed_steps <= job_progress(job)["steps"]:
+        packed_steps, here = progress_of_pack(source, job)
+        if packed_steps <= here:
             continue
         shutil.copytree(source, job.folder, dirs_exist_ok=True)
         final = os.path.join(job.folder, f"{job.env}.zip")

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from bepal_envs import get_spec
 from bepal_zoo.analysis import statistics
 
 
@@ -98,7 +99,5 @@ def test_bad_scores_are_refused_and_one_seed_has_no_interval():
 
 
 def test_counts_print_with_the_papers_two_decimals_and_rates_with_three():
-    from bepal_envs import get_spec
-
     digits = {env: statistics.metric_digits(get_spec(env).game.score[0]) for env in ("pp", "rware", "tj-hard", "grf-3v1")}
     assert digits == {"pp": 2, "rware": 2, "tj-hard": 3, "grf-3v1": 3}
